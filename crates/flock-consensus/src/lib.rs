@@ -1,0 +1,1 @@
+//! Agreement protocol and the cooperative path-following speed assignment on the path parameters.

@@ -1,0 +1,1 @@
+//! Paths with exact derivatives and the Lyapunov path-following laws for unicycles and quadrotors.

@@ -1,0 +1,1 @@
+//! Weighted directed communication graphs, Laplacians and spectra for flock formations.

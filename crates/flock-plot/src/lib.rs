@@ -1,0 +1,1 @@
+//! Deterministic SVG figures of flock runs (plotters, SVG backend only).

@@ -1,0 +1,1 @@
+//! Thin simulator: scenario files, the sampled-data stepping loop and result files.
