@@ -1,4 +1,5 @@
 //! Property tests of the Laplacian algebra.
+#![allow(clippy::unwrap_used)]
 
 use flock_graph::{Graph, Weighting};
 use proptest::prelude::*;
