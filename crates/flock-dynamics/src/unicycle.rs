@@ -1,0 +1,220 @@
+//! The kinematic unicycle (MATH.md §3, thesis eq. 2.6–2.8).
+
+use crate::model::Model;
+
+/// State of a unicycle (MATH.md §3): planar position and heading.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UnicycleState {
+    /// Inertial x position (m).
+    pub x: f64,
+    /// Inertial y position (m).
+    pub y: f64,
+    /// Heading θ (rad), integrated, never wrapped.
+    pub theta: f64,
+}
+
+impl UnicycleState {
+    /// Whether every component is finite (neither NaN nor infinite).
+    #[inline]
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
+    }
+}
+
+/// Input of a unicycle: forward speed and turn rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UnicycleInput {
+    /// Forward speed v (m/s).
+    pub v: f64,
+    /// Turn rate ω (rad/s).
+    pub omega: f64,
+}
+
+/// The kinematic unicycle `ẋ = v cos θ`, `ẏ = v sin θ`, `θ̇ = ω`
+/// (MATH.md §3, thesis eq. 2.8). It has no parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Unicycle;
+
+impl Model for Unicycle {
+    type State = UnicycleState;
+    type Input = UnicycleInput;
+
+    #[inline]
+    fn derivative(&self, state: &UnicycleState, input: &UnicycleInput) -> UnicycleState {
+        let (sin, cos) = state.theta.sin_cos();
+        UnicycleState {
+            x: input.v * cos,
+            y: input.v * sin,
+            theta: input.omega,
+        }
+    }
+
+    #[inline]
+    fn add_scaled(&self, state: &UnicycleState, h: f64, rate: &UnicycleState) -> UnicycleState {
+        UnicycleState {
+            x: state.x + h * rate.x,
+            y: state.y + h * rate.y,
+            theta: state.theta + h * rate.theta,
+        }
+    }
+
+    /// Classic RK4 with two `sin_cos` calls instead of four.
+    ///
+    /// Under a zero-order hold `θ̇ = ω` is constant, so the stage headings are
+    /// exactly `θ`, `θ + a`, `θ + a`, `θ + 2a` with `a = ω dt / 2`, and RK4
+    /// reads `x⁺ = x + (v dt / 6)(cos θ + 4 cos(θ + a) + cos(θ + 2a))` (and
+    /// the same with sin for `y`), `θ⁺ = θ + ω dt`. The stage cosines and
+    /// sines come from those of `θ` and `a` by angle addition. Agrees with the
+    /// textbook RK4 to rounding (tested to 1e-12 relative).
+    #[inline]
+    fn step(&self, state: &UnicycleState, input: &UnicycleInput, dt: f64) -> UnicycleState {
+        let (s0, c0) = state.theta.sin_cos();
+        let (sa, ca) = (0.5 * dt * input.omega).sin_cos();
+        // θ + a
+        let c1 = c0 * ca - s0 * sa;
+        let s1 = s0 * ca + c0 * sa;
+        // θ + 2a
+        let c2 = c1 * ca - s1 * sa;
+        let s2 = s1 * ca + c1 * sa;
+        let k = dt * input.v / 6.0;
+        UnicycleState {
+            x: state.x + k * (c0 + 4.0 * c1 + c2),
+            y: state.y + k * (s0 + 4.0 * s1 + s2),
+            theta: state.theta + dt * input.omega,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{rk4_step, rk4_step_reference};
+    use proptest::prelude::*;
+
+    /// Plain RK4 on (x, y, θ), written out with four `sin_cos` calls.
+    fn straightforward_rk4(s: UnicycleState, u: UnicycleInput, dt: f64) -> UnicycleState {
+        let f = |x: [f64; 3]| [u.v * x[2].cos(), u.v * x[2].sin(), u.omega];
+        let x0 = [s.x, s.y, s.theta];
+        let add =
+            |x: [f64; 3], h: f64, k: [f64; 3]| [x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2]];
+        let k1 = f(x0);
+        let k2 = f(add(x0, dt / 2.0, k1));
+        let k3 = f(add(x0, dt / 2.0, k2));
+        let k4 = f(add(x0, dt, k3));
+        let n: Vec<f64> = (0..3)
+            .map(|i| x0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+            .collect();
+        UnicycleState {
+            x: n[0],
+            y: n[1],
+            theta: n[2],
+        }
+    }
+
+    /// The exact arc for constant (v, ω ≠ 0).
+    fn arc(s: UnicycleState, u: UnicycleInput, t: f64) -> UnicycleState {
+        let theta = s.theta + u.omega * t;
+        UnicycleState {
+            x: s.x + u.v / u.omega * (theta.sin() - s.theta.sin()),
+            y: s.y - u.v / u.omega * (theta.cos() - s.theta.cos()),
+            theta,
+        }
+    }
+
+    fn distance(a: &UnicycleState, b: &UnicycleState) -> f64 {
+        (a.x - b.x)
+            .abs()
+            .max((a.y - b.y).abs())
+            .max((a.theta - b.theta).abs())
+    }
+
+    #[test]
+    fn straight_line_and_turn_on_the_spot() {
+        let s = UnicycleState {
+            x: 1.0,
+            y: 2.0,
+            theta: 0.0,
+        };
+        let n = rk4_step(&Unicycle, &s, &UnicycleInput { v: 2.0, omega: 0.0 }, 0.5);
+        assert_eq!(
+            n,
+            UnicycleState {
+                x: 2.0,
+                y: 2.0,
+                theta: 0.0
+            }
+        );
+        let n = rk4_step(&Unicycle, &s, &UnicycleInput { v: 0.0, omega: 1.5 }, 0.5);
+        assert_eq!(
+            n,
+            UnicycleState {
+                x: 1.0,
+                y: 2.0,
+                theta: 0.75
+            }
+        );
+    }
+
+    #[test]
+    fn fourth_order_convergence_against_the_arc() {
+        let s = UnicycleState {
+            x: 0.5,
+            y: -1.0,
+            theta: 0.3,
+        };
+        let u = UnicycleInput {
+            v: 2.0,
+            omega: 1.57,
+        };
+        let horizon = 2.0;
+        let error = |steps: usize| {
+            let dt = horizon / steps as f64;
+            let end = (0..steps).fold(s, |x, _| rk4_step(&Unicycle, &x, &u, dt));
+            distance(&end, &arc(s, u, horizon))
+        };
+        let (coarse, fine) = (error(20), error(40));
+        let ratio = coarse / fine;
+        assert!(
+            coarse > 1e-9,
+            "error {coarse} too small to measure the order"
+        );
+        assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
+    }
+
+    proptest! {
+        #[test]
+        fn derivative_is_the_model(theta in -50.0f64..50.0, v in -3.0f64..3.0, omega in -3.0f64..3.0) {
+            let s = UnicycleState { x: 4.0, y: -2.0, theta };
+            let d = Unicycle.derivative(&s, &UnicycleInput { v, omega });
+            prop_assert_eq!(d.x, v * theta.cos());
+            prop_assert_eq!(d.y, v * theta.sin());
+            prop_assert_eq!(d.theta, omega);
+        }
+
+        #[test]
+        fn angle_addition_agrees_with_plain_rk4(
+            x in -100.0f64..100.0,
+            y in -100.0f64..100.0,
+            theta in -100.0f64..100.0,
+            v in -5.0f64..5.0,
+            omega in -5.0f64..5.0,
+            dt in 1e-4f64..0.1,
+        ) {
+            let s = UnicycleState { x, y, theta };
+            let u = UnicycleInput { v, omega };
+            let fast = rk4_step(&Unicycle, &s, &u, dt);
+            let plain = straightforward_rk4(s, u, dt);
+            let generic = rk4_step_reference(&Unicycle, &s, &u, dt);
+            for reference in [plain, generic] {
+                // Relative to the size of the state (the increment is exact to a few ulps of it).
+                prop_assert!((fast.x - reference.x).abs() <= 1e-12 * x.abs().max(1.0));
+                prop_assert!((fast.y - reference.y).abs() <= 1e-12 * y.abs().max(1.0));
+                prop_assert!((fast.theta - reference.theta).abs() <= 1e-12 * theta.abs().max(1.0));
+            }
+            // And the increments themselves agree to 1e-12 relative.
+            let scale = (dt * v).abs().max(1e-300);
+            prop_assert!(((fast.x - x) - (plain.x - x)).abs() <= 1e-12 * scale + 4.0 * f64::EPSILON * x.abs());
+        }
+    }
+}
