@@ -1,1 +1,330 @@
-//! Agreement protocol and the cooperative path-following speed assignment on the path parameters.
+//! Agreement protocol and the cooperative path-following speed assignment on
+//! the path parameters `γ`.
+//!
+//! # The maths
+//!
+//! **Agreement** (MATH.md §1, thesis eqs. 2.9–2.12). Agents with scalar states
+//! `x_i` and weights `W` (see [`flock_graph::Graph::weighted`]: `w_ij = a_ij/d_i`
+//! or `a_ij`, times a gain `k_c`) run
+//!
+//! ```text
+//! ẋ_i = Σ_j w_ij (x_j − x_i),   i.e.   ẋ = −L_W x,   L_W = diag(W 1) − W.
+//! ```
+//!
+//! It reaches consensus from every initial state iff the graph has a directed
+//! spanning tree; the agreed value is set by the root component. On a connected
+//! undirected graph with unit weights it is the plain average, with degree
+//! weights the degree-weighted average `Σ d_i x_i / Σ d_i` (both quantities are
+//! invariants of the flow), and the disagreement decays like `e^{−λ₂ t}` with
+//! `λ₂ = λ₂(L_W)`.
+//!
+//! **Speed assignment** (MATH.md §5, thesis eqs. 4.43–4.44). Each agent knows
+//! its own `γ_i, γ̇_i` and receives `γ_j, γ̇_j` from its in-neighbours. Its
+//! desired speed and the derivative of that speed are
+//!
+//! ```text
+//! v_d,i  = v_f − (L_W γ)_i  = v_f + Σ_j w_ij (γ_j − γ_i)
+//! v̇_d,i = −(L_W γ̇)_i      =       Σ_j w_ij (γ̇_j − γ̇_i)
+//! ```
+//!
+//! so an agent without in-neighbours gets `v_f` and `0`. These feed the
+//! path-following laws of `flock-control`; the formation is reached when all
+//! `γ_i` agree and every `γ̇_i → v_f`.
+//!
+//! Every routine here is `O(n + links)`, takes slices and writes into slices:
+//! nothing allocates per call. The crate knows nothing about vehicles.
+//!
+//! # Symbols
+//!
+//! | maths | code |
+//! |---|---|
+//! | `W`, `L_W` | a weight [`Graph`] (`Graph::weighted`) |
+//! | `v_f` | `v_f` / [`SpeedConsensus::formation_speed`] |
+//! | `v_d,i`, `v̇_d,i` | [`SpeedConsensus::assign`], [`speed_assignment`] |
+//! | `−L_W x` | [`agreement_rate`] |
+//!
+//! # Example
+//!
+//! Three agents on the complete graph of thesis figure 2.5(a), eqs. 2.9–2.11:
+//!
+//! ```
+//! use flock_consensus::{agreement_step, speed_assignment};
+//! use flock_graph::{Graph, Weighting};
+//!
+//! let w = Graph::complete(3)?.weighted(Weighting::Unit, 1.0)?;
+//! let mut x = [1.0, 2.0, 3.0];
+//! let mut scratch = [0.0; 3];
+//! for _ in 0..10_000 {
+//!     agreement_step(&w, &mut x, 1e-3, &mut scratch)?;
+//! }
+//! assert!(x.iter().all(|xi| (xi - 2.0).abs() < 1e-9)); // the average
+//!
+//! // Speed assignment: the agent behind along its path is told to speed up.
+//! let w = Graph::complete(3)?.weighted(Weighting::Degree, 1.0)?;
+//! let (mut v_d, mut v_d_dot) = ([0.0; 3], [0.0; 3]);
+//! speed_assignment(&w, 0.75, &[0.0, 1.0, 2.0], &[0.75; 3], &mut v_d, &mut v_d_dot)?;
+//! assert_eq!(v_d, [0.75 + 1.5, 0.75, 0.75 - 1.5]);
+//! assert_eq!(v_d_dot, [0.0; 3]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub use flock_graph::Graph;
+use flock_graph::GraphError;
+
+/// Errors of the consensus routines.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConsensusError {
+    /// A state slice whose length is not the number of agents.
+    #[error("{what} has length {len}, expected {n} (one entry per agent)")]
+    LengthMismatch {
+        /// Which slice.
+        what: &'static str,
+        /// Its length.
+        len: usize,
+        /// Number of agents.
+        n: usize,
+    },
+    /// A non-finite or non-positive time step.
+    #[error("time step {dt} is invalid: it must be finite and positive")]
+    InvalidStep {
+        /// The offending step.
+        dt: f64,
+    },
+    /// A non-finite formation speed.
+    #[error("formation speed {v_f} is invalid: it must be finite")]
+    InvalidSpeed {
+        /// The offending speed.
+        v_f: f64,
+    },
+    /// An error of the underlying graph.
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+}
+
+fn check_len(w: &Graph, what: &'static str, len: usize) -> Result<(), ConsensusError> {
+    let n = w.agents();
+    if len == n {
+        Ok(())
+    } else {
+        Err(ConsensusError::LengthMismatch { what, len, n })
+    }
+}
+
+/// `Σ_j w_ij (x_j − x_i)` for agent `i`: the agreement input of one agent.
+///
+/// # Panics
+/// If `i` or a neighbour index is out of `x`'s range (callers check lengths).
+#[inline]
+pub fn neighbour_disagreement(w: &Graph, i: usize, x: &[f64]) -> f64 {
+    let (row_start, neighbours, weights) = w.csr();
+    let range = row_start[i]..row_start[i + 1];
+    let xi = x[i];
+    let mut acc = 0.0;
+    for (&j, &wij) in neighbours[range.clone()].iter().zip(&weights[range]) {
+        acc += wij * (x[j] - xi);
+    }
+    acc
+}
+
+/// The agreement rates `u = −L_W x` (thesis eq. 2.12 with weights `W`).
+///
+/// # Errors
+/// [`ConsensusError::LengthMismatch`] unless `x` and `u` have one entry per agent.
+pub fn agreement_rate(w: &Graph, x: &[f64], u: &mut [f64]) -> Result<(), ConsensusError> {
+    check_len(w, "x", x.len())?;
+    check_len(w, "u", u.len())?;
+    for (i, ui) in u.iter_mut().enumerate() {
+        *ui = neighbour_disagreement(w, i, x);
+    }
+    Ok(())
+}
+
+/// One step of the agreement protocol for integrator agents with the input
+/// held over the step (MATH.md §6): `x ← x + dt (−L_W x)`, using `scratch`
+/// (one entry per agent) for the rates.
+///
+/// # Errors
+/// [`ConsensusError::LengthMismatch`] for slices of the wrong length and
+/// [`ConsensusError::InvalidStep`] for a non-finite or non-positive `dt`.
+pub fn agreement_step(
+    w: &Graph,
+    x: &mut [f64],
+    dt: f64,
+    scratch: &mut [f64],
+) -> Result<(), ConsensusError> {
+    if !dt.is_finite() || dt <= 0.0 {
+        return Err(ConsensusError::InvalidStep { dt });
+    }
+    agreement_rate(w, x, scratch)?;
+    for (xi, ui) in x.iter_mut().zip(scratch.iter()) {
+        *xi += dt * ui;
+    }
+    Ok(())
+}
+
+/// The speed assignment of agent `i` (MATH.md §5):
+/// `(v_d,i, v̇_d,i) = (v_f + Σ_j w_ij (γ_j − γ_i), Σ_j w_ij (γ̇_j − γ̇_i))`.
+///
+/// # Panics
+/// If `i` or a neighbour index is out of the slices' range (callers check lengths).
+#[inline]
+pub fn speed_assignment_of(
+    w: &Graph,
+    i: usize,
+    v_f: f64,
+    gamma: &[f64],
+    gamma_dot: &[f64],
+) -> (f64, f64) {
+    let (row_start, neighbours, weights) = w.csr();
+    let range = row_start[i]..row_start[i + 1];
+    let (g, gd) = (gamma[i], gamma_dot[i]);
+    let (mut v, mut vdot) = (0.0, 0.0);
+    for (&j, &wij) in neighbours[range.clone()].iter().zip(&weights[range]) {
+        v += wij * (gamma[j] - g);
+        vdot += wij * (gamma_dot[j] - gd);
+    }
+    (v_f + v, vdot)
+}
+
+/// The speed assignment of every agent, written into `v_d` and `v_d_dot`.
+///
+/// # Errors
+/// [`ConsensusError::LengthMismatch`] unless every slice has one entry per agent.
+pub fn speed_assignment(
+    w: &Graph,
+    v_f: f64,
+    gamma: &[f64],
+    gamma_dot: &[f64],
+    v_d: &mut [f64],
+    v_d_dot: &mut [f64],
+) -> Result<(), ConsensusError> {
+    check_len(w, "gamma", gamma.len())?;
+    check_len(w, "gamma_dot", gamma_dot.len())?;
+    check_len(w, "v_d", v_d.len())?;
+    check_len(w, "v_d_dot", v_d_dot.len())?;
+    for (i, (vi, vdi)) in v_d.iter_mut().zip(v_d_dot.iter_mut()).enumerate() {
+        (*vi, *vdi) = speed_assignment_of(w, i, v_f, gamma, gamma_dot);
+    }
+    Ok(())
+}
+
+/// The cooperative speed assignment of a formation: its weights `W` and its
+/// formation speed `v_f`, validated once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedConsensus {
+    weights: Graph,
+    v_f: f64,
+}
+
+impl SpeedConsensus {
+    /// A formation with weight graph `weights` (already `k_c · w`) and speed `v_f`.
+    ///
+    /// # Errors
+    /// [`ConsensusError::InvalidSpeed`] for a non-finite `v_f`.
+    pub fn new(weights: Graph, v_f: f64) -> Result<Self, ConsensusError> {
+        if !v_f.is_finite() {
+            return Err(ConsensusError::InvalidSpeed { v_f });
+        }
+        Ok(Self { weights, v_f })
+    }
+
+    /// The weight graph `W`.
+    pub fn weights(&self) -> &Graph {
+        &self.weights
+    }
+
+    /// The formation speed `v_f`.
+    pub fn formation_speed(&self) -> f64 {
+        self.v_f
+    }
+
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.weights.agents()
+    }
+
+    /// `(v_d,i, v̇_d,i)` of one agent; see [`speed_assignment_of`].
+    ///
+    /// # Panics
+    /// If the slices are shorter than the number of agents.
+    #[inline]
+    pub fn assign_agent(&self, i: usize, gamma: &[f64], gamma_dot: &[f64]) -> (f64, f64) {
+        speed_assignment_of(&self.weights, i, self.v_f, gamma, gamma_dot)
+    }
+
+    /// Every agent's assignment; see [`speed_assignment`].
+    ///
+    /// # Errors
+    /// [`ConsensusError::LengthMismatch`] unless every slice has one entry per agent.
+    pub fn assign(
+        &self,
+        gamma: &[f64],
+        gamma_dot: &[f64],
+        v_d: &mut [f64],
+        v_d_dot: &mut [f64],
+    ) -> Result<(), ConsensusError> {
+        speed_assignment(&self.weights, self.v_f, gamma, gamma_dot, v_d, v_d_dot)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flock_graph::Weighting;
+
+    #[test]
+    fn three_node_example_rates() {
+        // Thesis eqs. 2.9–2.11 on figure 2.5(a).
+        let w = Graph::complete(3)
+            .unwrap()
+            .weighted(Weighting::Unit, 1.0)
+            .unwrap();
+        let x = [0.3, -1.2, 2.5];
+        let mut u = [0.0; 3];
+        agreement_rate(&w, &x, &mut u).unwrap();
+        assert_eq!(u[0], (x[1] - x[0]) + (x[2] - x[0]));
+        assert_eq!(u[1], (x[0] - x[1]) + (x[2] - x[1]));
+        assert_eq!(u[2], (x[0] - x[2]) + (x[1] - x[2]));
+    }
+
+    #[test]
+    fn isolated_agents_get_the_formation_speed() {
+        let w = Graph::from_arcs(3, &[(1, 0)]).unwrap().normalized();
+        let c = SpeedConsensus::new(w, 0.75).unwrap();
+        assert_eq!(
+            c.assign_agent(0, &[1.0, 2.0, 3.0], &[0.1, 0.2, 0.3]),
+            (0.75, 0.0)
+        );
+        assert_eq!(
+            c.assign_agent(2, &[1.0, 2.0, 3.0], &[0.1, 0.2, 0.3]),
+            (0.75, 0.0)
+        );
+        let (v, vdot) = c.assign_agent(1, &[1.0, 2.0, 3.0], &[0.1, 0.2, 0.3]);
+        assert_eq!(v, 0.75 - 1.0);
+        assert!((vdot + 0.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn errors() {
+        let w = Graph::complete(3).unwrap();
+        let mut out = [0.0; 2];
+        assert_eq!(
+            agreement_rate(&w, &[0.0; 3], &mut out),
+            Err(ConsensusError::LengthMismatch {
+                what: "u",
+                len: 2,
+                n: 3
+            })
+        );
+        let mut x = [0.0; 3];
+        let mut s = [0.0; 3];
+        assert_eq!(
+            agreement_step(&w, &mut x, -1.0, &mut s),
+            Err(ConsensusError::InvalidStep { dt: -1.0 })
+        );
+        assert!(SpeedConsensus::new(w.clone(), f64::NAN).is_err());
+        let mut v = [0.0; 3];
+        let e = speed_assignment(&w, 1.0, &[0.0; 4], &[0.0; 3], &mut v, &mut [0.0; 3]).unwrap_err();
+        assert!(e.to_string().contains("gamma has length 4"), "{e}");
+    }
+}
