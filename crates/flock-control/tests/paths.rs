@@ -128,7 +128,11 @@ fn thesis_circle_starts_at_the_top_and_moves_along_x() {
 fn helix_climbs_upward_in_ned() {
     let path = Path3::helix(Vector3::new(0.0, 0.0, -5.0), 10.0, 10.0, 0.5, 0.0).unwrap();
     let s = path.sample(10.0);
-    assert!(s.p.z < -5.0, "positive climb moves up (negative z): {}", s.p.z);
+    assert!(
+        s.p.z < -5.0,
+        "positive climb moves up (negative z): {}",
+        s.p.z
+    );
     assert!((s.dp.z - (-0.05)).abs() < 1e-15);
 }
 

@@ -1,7 +1,7 @@
 //! Strategies shared by the integration tests: random paths of every kind, in both
 //! dimensions, with moderate parameters.
 
-#![allow(dead_code, unreachable_pub)]
+#![allow(dead_code, unreachable_pub, clippy::unwrap_used)]
 
 use flock_control::{Path2, Path3};
 use nalgebra::{Vector2, Vector3};
@@ -34,24 +34,40 @@ const PHASE: std::ops::Range<f64> = -4.0..4.0;
 
 /// Every planar kind, random parameters.
 pub fn path2() -> impl Strategy<Value = Path2> {
-    prop_oneof![
-        (center2(), RADIUS, SCALE, PHASE)
-            .prop_map(|(c, r, s, ph)| Path2::circle(c, r, s, ph).unwrap()),
-        (center2(), direction2()).prop_map(|(c, d)| Path2::line(c, d).unwrap()),
-        (center2(), RADIUS, SCALE, PHASE)
-            .prop_map(|(c, a, s, ph)| Path2::lemniscate(c, a, s, ph).unwrap()),
-    ]
+    path2_within(RADIUS, SCALE)
 }
 
 /// Every 3-D kind, random parameters.
 pub fn path3() -> impl Strategy<Value = Path3> {
+    path3_within(RADIUS, SCALE)
+}
+
+/// Every planar kind, with radius (or `a`) and scale drawn from the given ranges.
+pub fn path2_within(
+    radius: std::ops::Range<f64>,
+    scale: std::ops::Range<f64>,
+) -> impl Strategy<Value = Path2> {
     prop_oneof![
-        (center3(), RADIUS, SCALE, PHASE)
+        (center2(), radius.clone(), scale.clone(), PHASE)
+            .prop_map(|(c, r, s, ph)| Path2::circle(c, r, s, ph).unwrap()),
+        (center2(), direction2()).prop_map(|(c, d)| Path2::line(c, d).unwrap()),
+        (center2(), radius.clone(), scale.clone(), PHASE)
+            .prop_map(|(c, a, s, ph)| Path2::lemniscate(c, a, s, ph).unwrap()),
+    ]
+}
+
+/// Every 3-D kind, with radius (or `a`) and scale drawn from the given ranges.
+pub fn path3_within(
+    radius: std::ops::Range<f64>,
+    scale: std::ops::Range<f64>,
+) -> impl Strategy<Value = Path3> {
+    prop_oneof![
+        (center3(), radius.clone(), scale.clone(), PHASE)
             .prop_map(|(c, r, s, ph)| Path3::circle(c, r, s, ph).unwrap()),
         (center3(), direction3()).prop_map(|(c, d)| Path3::line(c, d).unwrap()),
-        (center3(), RADIUS, SCALE, PHASE)
+        (center3(), radius.clone(), scale.clone(), PHASE)
             .prop_map(|(c, a, s, ph)| Path3::lemniscate(c, a, s, ph).unwrap()),
-        (center3(), RADIUS, SCALE, -3.0..3.0f64, PHASE)
+        (center3(), radius, scale, -3.0..3.0f64, PHASE)
             .prop_map(|(c, r, s, k, ph)| Path3::helix(c, r, s, k, ph).unwrap()),
     ]
 }
