@@ -308,3 +308,45 @@ fn render_errors_from_write_name_the_path() {
     );
     assert!(!path.exists());
 }
+
+#[test]
+fn extreme_values_do_not_panic() {
+    let extremes = vec![
+        (f64::MAX, f64::MIN),
+        (f64::MIN, f64::MAX),
+        (0.0, f64::MIN_POSITIVE),
+        (1e-310, 5e-324),
+        (-0.0, 0.0),
+        (1e15, 1e15 + 1.0),
+    ];
+    for log_y in [false, true] {
+        for equal in [false, true] {
+            for pts in [
+                extremes.clone(),
+                vec![(1e15, 1e15), (1e15 + 1.0, 1e15 + 2.0)],
+                vec![(5e-324, 5e-324), (1e-323, 1e-323)],
+                vec![(0.0, 1e300), (1.0, 1e-300)],
+            ] {
+                for style in [SeriesStyle::Line, SeriesStyle::Dashed, SeriesStyle::Markers] {
+                    let fig = Figure::new("extreme")
+                        .log_y(log_y)
+                        .equal_aspect(equal)
+                        .series(Series::new("s", pts.clone()).style(style));
+                    let svg = render_svg(&fig).unwrap();
+                    assert_svg(&svg);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn tiny_figure_sizes_either_render_or_fail_cleanly() {
+    for (w, h) in [(200, 150), (240, 180), (201, 1000), (16_384, 150)] {
+        let fig = sample().size(w, h);
+        match render_svg(&fig) {
+            Ok(svg) => assert_svg(&svg),
+            Err(e) => assert!(matches!(e, PlotError::InvalidSize { .. }), "{e}"),
+        }
+    }
+}
