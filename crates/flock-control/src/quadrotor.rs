@@ -1,6 +1,8 @@
 //! The quadrotor backstepping path-following law (MATH.md §4; thesis eqs. 4.25–4.42 as
 //! corrected by MATH.md §7).
 
+#[cfg(test)]
+use std::f64::consts::FRAC_PI_2;
 use std::f64::consts::PI;
 
 use flock_dynamics::{QuadrotorInput, QuadrotorState};
@@ -274,6 +276,26 @@ impl QuadrotorController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Path3;
+    use nalgebra::{Matrix3, Matrix3x4, Rotation3};
+    use proptest::prelude::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn gains(delta: Vector3<f64>, yaw: f64) -> QuadrotorGains {
+        QuadrotorGains {
+            ke: 5.0,
+            kphi: 0.1,
+            kgamma: 10.0,
+            kpsi: 5.0,
+            delta,
+            yaw,
+        }
+    }
+
+    fn delta() -> impl Strategy<Value = Vector3<f64>> {
+        (-2.0..2.0f64, -2.0..2.0f64, 0.05..2.0f64, prop::bool::ANY)
+            .prop_map(|(x, y, z, flip)| Vector3::new(x, y, if flip { -z } else { z }))
+    }
 
     #[test]
     fn wrap_angle_maps_to_half_open_interval() {
@@ -283,5 +305,143 @@ mod tests {
         assert!((wrap_angle(3.0 * PI + 0.25) - (-PI + 0.25)).abs() < 1e-12);
         assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
         assert!((wrap_angle(1.0) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn thesis_delta_gives_the_textbook_pseudo_inverse() {
+        // δ = (0, 0, 0.5), m = 0.65: B⁺ maps b to T = −m b₃, ω = (b₂/δ₃, −b₁/δ₃, 0), and
+        // the free direction is exactly ω₃.
+        let ctrl = QuadrotorController::new(
+            gains(Vector3::new(0.0, 0.0, 0.5), 0.0),
+            0.65,
+            9.81,
+            Timing::PathFollowing,
+        )
+        .unwrap();
+        #[rustfmt::skip]
+        let expected = Matrix4x3::new(
+            0.0, 0.0, -0.65,
+            0.0, 2.0, 0.0,
+            -2.0, 0.0, 0.0,
+            0.0, 0.0, 0.0,
+        );
+        assert!((ctrl.pseudo_inverse() - expected).norm() < 1e-15);
+        let mut null = Matrix4::zeros();
+        null[(3, 3)] = 1.0;
+        assert!((ctrl.null_projector() - null).norm() < 1e-15);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(512))]
+
+        /// B B⁺ = I₃, B (I₄ − B⁺B) = 0, and B⁺ is Bᵀ(BBᵀ)⁻¹ (computed here by a general
+        /// inverse); the projector is symmetric, idempotent, rank one along (0, δ).
+        #[test]
+        fn pseudo_inverse_and_null_projector(delta in delta(), mass in 0.05..5.0f64) {
+            let ctrl = QuadrotorController::new(gains(delta, 0.0), mass, 9.81, Timing::PathFollowing).unwrap();
+            let b = ctrl.input_matrix();
+            let sk = Matrix3::new(0.0, -delta.z, delta.y, delta.z, 0.0, -delta.x, -delta.y, delta.x, 0.0);
+            let mut expected_b = Matrix3x4::zeros();
+            expected_b[(2, 0)] = -1.0 / mass;
+            expected_b.fixed_view_mut::<3, 3>(0, 1).copy_from(&sk);
+            prop_assert!((b - expected_b).norm() == 0.0);
+
+            let pinv = ctrl.pseudo_inverse();
+            let scale = 1.0 + pinv.norm() * b.norm();
+            prop_assert!((b * pinv - Matrix3::identity()).norm() <= 1e-12 * scale);
+            let proj = ctrl.null_projector();
+            prop_assert!((b * proj).norm() <= 1e-12 * scale);
+            prop_assert!((proj * proj - proj).norm() <= 1e-12 * scale);
+            prop_assert!((proj - proj.transpose()).norm() <= 1e-12 * scale);
+
+            let general = b.transpose() * (b * b.transpose()).try_inverse().unwrap();
+            prop_assert!((pinv - general).norm() <= 1e-9 * (1.0 + general.norm()));
+
+            let q = Vector4::new(0.0, delta.x, delta.y, delta.z) / delta.norm();
+            prop_assert!((proj - q * q.transpose()).norm() <= 1e-12 * scale);
+        }
+
+        /// For δ ∥ e3 the commanded rates give ψ̇ = (sin φ ω₂ + cos φ ω₃)/cos θ
+        /// = −k_ψ wrap(ψ − ψ_d) exactly (checked with trig Euler angles), and B ζ = b
+        /// keeps the position law whatever ω₃ is.
+        #[test]
+        fn yaw_rate_law_is_exact_for_delta_along_z(
+            roll in -1.4..1.4f64,
+            pitch in -1.4..1.4f64,
+            yaw in -3.2..3.2f64,
+            yaw_d in -10.0..10.0f64,
+            d3 in 0.1..2.0f64,
+            velocity in prop::array::uniform3(-3.0..3.0f64),
+            gamma in -20.0..20.0f64,
+        ) {
+            let ctrl = QuadrotorController::new(gains(Vector3::new(0.0, 0.0, d3), yaw_d), 0.65, 9.81, Timing::PathFollowing).unwrap();
+            let rotation = Rotation3::from_euler_angles(roll, pitch, yaw);
+            let (phi, theta, psi) = rotation.euler_angles();
+            let state = QuadrotorState {
+                position: Vector3::new(1.0, -2.0, -3.0),
+                attitude: *rotation.matrix(),
+                velocity: Vector3::from(velocity),
+            };
+            let path = Path3::circle(Vector3::new(0.0, 0.0, -5.0), 10.0, 10.0, 0.0).unwrap();
+            let out = ctrl.control(&state, &path, gamma, 0.5, SpeedAssignment::constant(1.0));
+            let w = out.input.omega;
+            let psi_dot = (phi.sin() * w.y + phi.cos() * w.z) / theta.cos();
+            let expected = -ctrl.gains().kpsi * wrap_angle(psi - yaw_d);
+            prop_assert!(
+                (psi_dot - expected).abs() <= 1e-9 * (1.0 + w.norm()),
+                "ψ̇ = {psi_dot}, wanted {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn singular_attitudes_give_finite_inputs() {
+        let ctrl = QuadrotorController::new(
+            gains(Vector3::new(0.0, 0.0, 0.5), 1.0),
+            0.65,
+            9.81,
+            Timing::PathFollowing,
+        )
+        .unwrap();
+        let path = Path3::circle(Vector3::new(0.0, 0.0, -5.0), 10.0, 10.0, 0.0).unwrap();
+        let speed = SpeedAssignment::constant(1.0);
+        let free = ctrl.control(
+            &QuadrotorState {
+                position: Vector3::zeros(),
+                attitude: Matrix3::identity(),
+                velocity: Vector3::zeros(),
+            },
+            &path,
+            0.0,
+            0.0,
+            speed,
+        );
+        // Roll ±90°, pitch ±90° (gimbal lock), upside down on its side: cos φ cos θ = 0.
+        for (roll, pitch) in [
+            (FRAC_PI_2, 0.0),
+            (-FRAC_PI_2, 0.3),
+            (0.0, FRAC_PI_2),
+            (0.4, -FRAC_PI_2),
+        ] {
+            let attitude = *Rotation3::from_euler_angles(roll, pitch, 0.7).matrix();
+            assert!(attitude[(2, 2)].abs() < YAW_SINGULARITY);
+            let state = QuadrotorState {
+                position: Vector3::new(1.0, 2.0, 3.0),
+                attitude,
+                velocity: Vector3::new(0.5, -0.5, 1.0),
+            };
+            let out = ctrl.control(&state, &path, 1.0, 0.5, speed);
+            assert!(out.input.thrust.is_finite());
+            assert!(out.input.omega.iter().all(|w| w.is_finite()));
+            assert!(out.gamma_ddot.is_finite() && out.lyapunov.is_finite());
+            // The fallback n = 0: ω₃ is the minimum-norm rate (0 for δ ∥ e3).
+            assert_eq!(out.input.omega.z, 0.0);
+        }
+        // Level, the yaw term is active: ω₃ = −k_ψ (ψ − ψ_d) = −5 (0 − 1).
+        assert!(
+            (free.input.omega.z - 5.0).abs() < 1e-12,
+            "{:?}",
+            free.input.omega
+        );
     }
 }
