@@ -1,8 +1,6 @@
 //! The quadrotor backstepping path-following law (MATH.md §4; thesis eqs. 4.25–4.42 as
 //! corrected by MATH.md §7).
 
-#[cfg(test)]
-use std::f64::consts::FRAC_PI_2;
 use std::f64::consts::PI;
 
 use flock_dynamics::{QuadrotorInput, QuadrotorState};
