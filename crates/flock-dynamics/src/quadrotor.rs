@@ -167,66 +167,72 @@ impl Model for Quadrotor {
 
     /// Classic RK4 on `(p, R, v)` evaluated in closed form, then
     /// re-orthonormalisation: algebraically identical to
-    /// [`rk4_step_reference`](crate::rk4_step_reference).
+    /// [`rk4_step_reference`](crate::rk4_step_reference) (tested to 1e-12).
     ///
-    /// With `ω` held, `S = sk(ω)` is constant and every RK4 stage attitude is
-    /// `R Aᵢ` with `Aᵢ` a polynomial in `S`:
-    /// `A₁ = I`, `A₂ = I + h/2 S`, `A₃ = I + h/2 S + h²/4 S²`,
-    /// `A₄ = I + hS + h²/2 S² + h³/4 S³`, and the RK4 attitude update is
-    /// `R⁺ = R (I + hS + h²/2 S² + h³/6 S³ + h⁴/24 S⁴)`. Since
-    /// `S³ = −|ω|² S` every polynomial is `I + α S + β S²`, so stage
-    /// quantities need only cross products with `ω` (`Rᵢ vᵢ = R (Aᵢ vᵢ)`,
-    /// `Rᵢᵀ e3 = Aᵢᵀ (Rᵀ e3)`), one matrix–vector product for `p` and one
-    /// 3×3 product for `R`, instead of four 3×3 products and 15-number
-    /// stage combinations.
+    /// With `ω` held, `S = sk(ω)` is constant and satisfies `S³ = −σ S`,
+    /// `σ = |ω|²`. Every RK4 stage attitude is `R Aᵢ` with `Aᵢ` a polynomial
+    /// in `S`, the velocity equation is linear in `v` with forcing
+    /// `g Aᵢᵀ n − a e3` (`n = Rᵀ e3`, `a = T/m`), so the whole RK4 step is a
+    /// fixed combination of `v`, `n`, `e3` and their images under `S`, `S²`:
+    ///
+    /// ```text
+    /// R⁺ = R (I + α S + β S²),    α = h − h³σ/6,  β = h²/2 − h⁴σ/24
+    /// v⁺ = v + y₀ + S y₁ + S² y₂,  p⁺ = p + R (z₀ + S z₁ + S² z₂)
+    /// y₀ = h (g n − a e3)
+    /// y₁ = −α (v + g h n) + a β e3
+    /// y₂ = β v + g h³/2 n − a h³/6 e3
+    /// z₀ = h v + h²/2 (g n − a e3)
+    /// z₁ = g h⁵σ(3h²σ − 4)/96 n − a h³(h⁴σ² − 2h²σ + 16)/96 e3
+    /// z₂ = h⁵σ(2 − h²σ)/96 v − g h⁶σ/48 n − a h⁴/24 e3
+    /// ```
+    ///
+    /// (the polynomials come from running the four stages symbolically with
+    /// `S` reduced modulo `S³ + σS`; `derivations/rk4_quadrotor.py` in this
+    /// crate regenerates them). The stages are never formed: no chain of four
+    /// dependent stage evaluations, six cross products, one matrix–vector and
+    /// one 3×3 product, then [`reorthonormalize`].
     #[inline]
     fn step(&self, state: &QuadrotorState, input: &QuadrotorInput, dt: f64) -> QuadrotorState {
         let h = dt;
-        let half = 0.5 * h;
         let h2 = h * h;
-        let r = &state.attitude;
+        let h3 = h2 * h;
         let w = input.omega;
-        let w2 = w.norm_squared();
+        let sigma = w.norm_squared();
+        let hs = h2 * sigma; // h²σ = (|ω| h)²
         let g = self.gravity;
-        let thrust = Vector3::new(0.0, 0.0, input.thrust / self.mass);
+        let a = input.thrust / self.mass;
 
-        // Gravity direction at the stage attitudes, Aᵢᵀ Rᵀ e3 (Sᵀ = −S, S² symmetric).
+        // Scalar coefficients (MATH.md §6 RK4 with ω held; see the doc comment).
+        let alpha = h - h3 * sigma / 6.0;
+        let beta = 0.5 * h2 - h2 * hs / 24.0;
+        let z1_n = g * h3 * hs * (3.0 * hs - 4.0) / 96.0;
+        let z1_e = -a * h3 * (hs * hs - 2.0 * hs + 16.0) / 96.0;
+        let z2_v = h3 * hs * (2.0 - hs) / 96.0;
+        let z2_n = -g * h2 * h2 * hs / 48.0;
+        let z2_e = -a * h2 * h2 / 24.0;
+
+        let r = &state.attitude;
+        let v = state.velocity;
         let n = down_in_body(r);
-        let wn = w.cross(&n);
-        let wwn = w.cross(&wn);
-        let a4 = h - h2 * h * w2 * 0.25; // coefficient of S in A₄
-        let n2 = n - wn * half;
-        let n3 = n2 + wwn * (0.25 * h2);
-        let n4 = n - wn * a4 + wwn * (0.5 * h2);
+        let e3 = Vector3::z();
+        let forcing = n * g - e3 * a;
 
-        // Stage 1: k₁ᵥ, and A₁ v₁ = v₁ for ṗ.
-        let v1 = state.velocity;
-        let kv1 = n * g - w.cross(&v1) - thrust;
-        // Stage 2.
-        let v2 = v1 + kv1 * half;
-        let wv2 = w.cross(&v2);
-        let kv2 = n2 * g - wv2 - thrust;
-        let q2 = v2 + wv2 * half;
-        // Stage 3.
-        let v3 = v1 + kv2 * half;
-        let wv3 = w.cross(&v3);
-        let kv3 = n3 * g - wv3 - thrust;
-        let q3 = v3 + wv3 * half + w.cross(&wv3) * (0.25 * h2);
-        // Stage 4.
-        let v4 = v1 + kv3 * h;
-        let wv4 = w.cross(&v4);
-        let kv4 = n4 * g - wv4 - thrust;
-        let q4 = v4 + wv4 * a4 + w.cross(&wv4) * (0.5 * h2);
+        let y0 = forcing * h;
+        let y1 = (v + n * (g * h)) * (-alpha) + e3 * (a * beta);
+        let y2 = v * beta + n * (0.5 * g * h3) - e3 * (a * h3 / 6.0);
+        let sy2 = w.cross(&y2);
+        let velocity = v + y0 + w.cross(&(y1 + sy2));
 
-        let sixth = h / 6.0;
-        let position = state.position + r * ((v1 + q4 + (q2 + q3) * 2.0) * sixth);
-        let velocity = v1 + (kv1 + kv4 + (kv2 + kv3) * 2.0) * sixth;
+        let z0 = v * h + forcing * (0.5 * h2);
+        let z1 = n * z1_n + e3 * z1_e;
+        let z2 = v * z2_v + n * z2_n + e3 * z2_e;
+        let sz2 = w.cross(&z2);
+        let position = state.position + r * (z0 + w.cross(&(z1 + sz2)));
 
-        // R⁺ = R (I + α S + β S²), S² = ω ωᵀ − |ω|² I.
-        let alpha = h - h2 * h * w2 / 6.0;
-        let beta = 0.5 * h2 - h2 * h2 * w2 / 24.0;
-        let update =
-            Matrix3::identity() * (1.0 - beta * w2) + skew(&w) * alpha + (w * w.transpose()) * beta;
+        // S² = ω ωᵀ − σ I.
+        let update = Matrix3::identity() * (1.0 - beta * sigma)
+            + skew(&w) * alpha
+            + (w * w.transpose()) * beta;
         QuadrotorState {
             position,
             attitude: reorthonormalize(&(r * update)),
@@ -559,6 +565,22 @@ mod tests {
             prop_assert!(distance(&fast, &generic) < 1e-12, "generic {}", distance(&fast, &generic));
             prop_assert!(distance(&fast, &plain) < 1e-12, "plain {}", distance(&fast, &plain));
             prop_assert!(fast.orthonormality_error() < 1e-15);
+        }
+
+        #[test]
+        fn closed_form_agrees_with_reference_at_large_steps(
+            s in arb_state(),
+            thrust in 0.0f64..20.0,
+            w in prop::array::uniform3(-10.0f64..10.0),
+            dt in 0.01f64..0.05,
+        ) {
+            // |ω| dt up to ~0.9: every coefficient of the closed form, down to
+            // the h⁶ terms, contributes far above the tolerance.
+            let q = thesis_drone();
+            let u = QuadrotorInput { thrust, omega: Vector3::from(w) };
+            let fast = rk4_step(&q, &s, &u, dt);
+            let generic = rk4_step_reference(&q, &s, &u, dt);
+            prop_assert!(distance(&fast, &generic) < 1e-12 * 50.0, "{}", distance(&fast, &generic));
         }
 
         #[test]

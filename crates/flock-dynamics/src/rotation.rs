@@ -185,8 +185,18 @@ pub fn orthonormality_error(r: &Matrix3<f64>) -> f64 {
 #[inline]
 #[must_use]
 pub fn reorthonormalize(r: &Matrix3<f64>) -> Matrix3<f64> {
-    let gram = r.tr_mul(r);
-    r * (Matrix3::identity() * 1.5 - gram * 0.5)
+    // Column form of R (3I − G)/2 with the symmetric Gram matrix G = RᵀR:
+    // six dot products instead of nine.
+    let c0 = r.column(0).into_owned();
+    let c1 = r.column(1).into_owned();
+    let c2 = r.column(2).into_owned();
+    let (g00, g11, g22) = (c0.dot(&c0), c1.dot(&c1), c2.dot(&c2));
+    let (g01, g02, g12) = (0.5 * c0.dot(&c1), 0.5 * c0.dot(&c2), 0.5 * c1.dot(&c2));
+    Matrix3::from_columns(&[
+        c0 * (1.5 - 0.5 * g00) - c1 * g01 - c2 * g02,
+        c1 * (1.5 - 0.5 * g11) - c0 * g01 - c2 * g12,
+        c2 * (1.5 - 0.5 * g22) - c0 * g02 - c1 * g12,
+    ])
 }
 
 #[cfg(test)]
