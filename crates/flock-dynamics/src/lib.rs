@@ -1,6 +1,172 @@
 //! Vehicle models (integrator, unicycle, quadrotor on SO(3)), input saturation and RK4.
 //!
-//! (Crate documentation: see below, filled in after measurements.)
+//! This crate is the plant of the simulation: it integrates each vehicle over
+//! one sample with its input held. It knows nothing about paths, controllers
+//! or graphs. The maths is `shared/spec/MATH.md` (§3 unicycle, §4 quadrotor,
+//! §6 numerical conventions), which corrects the thesis where noted.
+//!
+//! # Models
+//!
+//! Every model implements [`Model`]: a state, an input and the derivative
+//! `ẋ = f(x, u)`.
+//!
+//! * [`Integrator`]: `ẋ = u`, scalar (the agents of the consensus examples,
+//!   MATH.md §1, §6).
+//! * [`Unicycle`]: MATH.md §3, thesis eq. 2.6–2.8,
+//!
+//!   ```text
+//!   ẋ = v cos θ,   ẏ = v sin θ,   θ̇ = ω
+//!   ```
+//!
+//! * [`Quadrotor`]: MATH.md §4, thesis eq. 3.2–3.7 with eq. 3.4 corrected as
+//!   MATH.md §7 says (the Coriolis term scales with the mass,
+//!   `m v̇ = −m sk(ω) v + Rᵀ(0, 0, m g) + (0, 0, −T)`):
+//!
+//!   ```text
+//!   ṗ = R v,   Ṙ = R sk(ω),   v̇ = −sk(ω) v + g Rᵀ e3 − (T/m) e3
+//!   ```
+//!
+//!   Inputs: collective thrust `T ≥ 0` along −z_B and the body rates `ω`
+//!   (tracked by a low-level flight controller, as in the thesis). With a
+//!   level attitude, `ω = 0`, `v = 0`, `T = m g` is an equilibrium.
+//!
+//! # Frames
+//!
+//! * Inertial frame NED: x north, y east, z **down**; altitude is `−z`.
+//! * Body frame FRD: x forward, y right, z down.
+//! * `R` ([`QuadrotorState::attitude`]) maps body coordinates to inertial
+//!   ones; `v` is the body-frame velocity, so `ṗ = R v`.
+//! * `sk(w) x = w × x` ([`skew`]), `e3 = (0, 0, 1)`, so `Rᵀ e3` (the last
+//!   row of `R`) is "down" seen from the body.
+//! * Euler angles are ZYX, `R = Rz(ψ) Ry(θ) Rx(φ)` (thesis eq. 3.1), and are
+//!   only ever *read off* `R` ([`euler_zyx`], [`RollPitchTrig`] for the sines
+//!   and cosines the yaw law needs without trigonometric calls). Nothing
+//!   integrates Euler angles (MATH.md §7): the attitude lives on SO(3).
+//!
+//! # Integration
+//!
+//! [`rk4_step`] advances a state by one fixed step `dt` with classic RK4 and
+//! the input held constant over the step (zero-order hold, MATH.md §6); the
+//! controller is evaluated once per step, never inside the stages, and there
+//! are no substeps. [`rk4_step_reference`] is the textbook four-stage scheme
+//! built from [`Model::derivative`]; [`rk4_step`] calls [`Model::step`],
+//! which each model here overrides with an algebraically identical closed
+//! form (the tests require agreement with the textbook scheme to 1e-12, and
+//! for the quadrotor also with textbook RK4 followed by the SVD polar
+//! factor):
+//!
+//! * integrator: RK4 for `ẋ = u` is exactly `x + dt u`;
+//! * unicycle: `θ̇ = ω` is constant, so the stage headings are `θ`, `θ + a`,
+//!   `θ + a`, `θ + 2a` with `a = ω dt / 2`; their sines and cosines come by
+//!   angle addition from one `sin_cos` of `θ` and one of `a` (instead of four);
+//! * quadrotor: with `ω` held, `S = sk(ω)` satisfies `S³ = −|ω|² S`, so the
+//!   four stages collapse into polynomials in `S` applied to `v`, `Rᵀ e3` and
+//!   `e3` (see [`Quadrotor`]'s `step`, and `derivations/rk4_quadrotor.py`):
+//!   no chain of dependent stages, six cross products, one matrix–vector and
+//!   one 3×3 product.
+//!
+//! All per-step code uses nalgebra's stack types only (no allocation) and is
+//! statically dispatched (`rk4_step` is generic over the model).
+//!
+//! ## SO(3) upkeep
+//!
+//! After each quadrotor step the attitude is re-orthonormalised by one
+//! Newton–Schulz step, `R ← R (3I − RᵀR)/2` ([`reorthonormalize`]; the
+//! symmetric first-order Björck–Bowie iteration towards the polar factor,
+//! i.e. the nearest rotation), so MATH.md §6's `‖RᵀR − I‖ < 1e-9` holds with
+//! a margin of six orders. Measured with `tests/so3_upkeep.rs`
+//! (`cargo test -p flock-dynamics --release --test so3_upkeep -- --ignored --nocapture`),
+//! `dt = 1 ms`, `T = 7 N`, 10⁶ steps, on the shared 2-core development
+//! machine (x86-64 baseline target, no FMA; best of 7 runs, noisy by ±30 %):
+//!
+//! | upkeep | max ‖RᵀR − I‖_F, ω = (1.2, −0.8, 1.57) | same, ω = (10, −7, 12) | one-step deviation from RK4 + polar factor (thesis / high rates) | cost |
+//! |---|---|---|---|---|
+//! | none | 1.9e-12 | 4.9e-7 | – | textbook step 55–70 ns |
+//! | **Newton–Schulz (chosen)** | **5.5e-16** | **7.5e-16** | **1.2e-15 / 5.3e-15** | **15–30 ns; whole closed-form step 50–58 ns** |
+//! | Gram–Schmidt | 9.4e-16 | 8.4e-16 | 1.1e-15 / 8.8e-14 | 40–65 ns |
+//! | SVD polar factor | – | – | (the reference) | 310–540 ns |
+//! | Lie update `R⁺ = R exp(dt sk(ω))` | 5.2e-11 | 5.3e-11 | 1.3e-15 / 1.1e-11 | whole step 88–105 ns |
+//!
+//! Deviations are relative (entry-wise, to `max(1, |x|)`). The Lie update is
+//! exact on SO(3) in exact arithmetic but costs a `sin_cos` and a square
+//! root, lets rounding accumulate (no correction of `R` itself) and differs
+//! from RK4 in the attitude by `O((|ω| dt)⁵)`, 1e-11 at high rates, so it does
+//! not reproduce the reference formulation; Gram–Schmidt is slower and biased
+//! towards the first column. For comparison, the textbook RK4 step with
+//! Newton–Schulz costs 70–85 ns; the unicycle step costs 17–28 ns (textbook
+//! 37–64 ns).
+//!
+//! # Saturation
+//!
+//! [`UnicycleLimits`] and [`QuadrotorLimits`] clamp the control inputs
+//! component-wise after the control laws (MATH.md §3, §4; thesis eq.
+//! 3.8–3.11). A NaN component passes through unchanged, so the simulator's
+//! finiteness check catches it where it arose; every other value, ±∞
+//! included, comes out within the limits, and quadrotor thrust is never
+//! negative.
+//!
+//! # Symbols
+//!
+//! | maths | code |
+//! |---|---|
+//! | `x, y, θ` (unicycle) | [`UnicycleState`]`::{x, y, theta}` |
+//! | `v, ω` (unicycle) | [`UnicycleInput`]`::{v, omega}` |
+//! | `p` (NED, m) | [`QuadrotorState::position`] |
+//! | `R` (body FRD → NED) | [`QuadrotorState::attitude`] |
+//! | `v` (body, m/s) | [`QuadrotorState::velocity`] |
+//! | `T` (N) | [`QuadrotorInput::thrust`] |
+//! | `ω = (ω₁, ω₂, ω₃)` (body, rad/s) | [`QuadrotorInput::omega`] |
+//! | `m`, `g` | [`Quadrotor::mass`], [`Quadrotor::gravity`] |
+//! | `m g` (hover thrust) | [`Quadrotor::hover_thrust`] |
+//! | `f(x, u)` | [`Model::derivative`] |
+//! | `dt` | the `dt` argument of [`rk4_step`] |
+//! | `sk(w)` | [`skew`] |
+//! | `exp(sk(φ))` | [`so3_exp`] |
+//! | `‖RᵀR − I‖_F` | [`orthonormality_error`] |
+//! | `φ, θ, ψ` (ZYX roll, pitch, yaw) | [`EulerZyx`]`::{roll, pitch, yaw}` |
+//! | `sin φ, cos φ, sin θ, cos θ` | [`RollPitchTrig`] |
+//! | `v_max`, `ω_max` (unicycle) | [`UnicycleLimits`]`::{speed, turn_rate}` |
+//! | `T_max`, `ω_max,i` (quadrotor) | [`QuadrotorLimits`]`::{thrust_max, rates}` |
+//!
+//! # Example
+//!
+//! ```
+//! use flock_dynamics::{
+//!     Quadrotor, QuadrotorInput, QuadrotorLimits, QuadrotorState, Unicycle, UnicycleInput,
+//!     UnicycleLimits, UnicycleState, rk4_step,
+//! };
+//! use nalgebra::Vector3;
+//!
+//! # fn main() -> Result<(), flock_dynamics::DynamicsError> {
+//! let dt = 1e-3;
+//!
+//! // A unicycle driving a quarter circle of radius 1 m at 1 m/s (π/2 s).
+//! let limits = UnicycleLimits::new(Some(2.0), Some(1.57))?;
+//! let input = limits.saturate(UnicycleInput { v: 1.0, omega: 1.0 });
+//! let mut car = UnicycleState::default();
+//! let steps = (std::f64::consts::FRAC_PI_2 / dt).round() as usize;
+//! for _ in 0..steps {
+//!     car = rk4_step(&Unicycle, &car, &input, dt);
+//! }
+//! assert!((car.x - 1.0).abs() < 1e-3 && (car.y - 1.0).abs() < 1e-3);
+//!
+//! // The thesis drone hovering 5 m up (NED: z = −5), yawing at 0.5 rad/s.
+//! let drone = Quadrotor::new(0.65, 9.81)?;
+//! let limits = QuadrotorLimits::symmetric(20.0, 1.57)?;
+//! let input = limits.saturate(QuadrotorInput {
+//!     thrust: drone.hover_thrust(),
+//!     omega: Vector3::new(0.0, 0.0, 0.5),
+//! });
+//! let mut state = QuadrotorState::at_rest(Vector3::new(0.0, 0.0, -5.0), 0.0);
+//! for _ in 0..1000 {
+//!     state = rk4_step(&drone, &state, &input, dt);
+//! }
+//! assert!((state.position - Vector3::new(0.0, 0.0, -5.0)).norm() < 1e-12);
+//! assert!((flock_dynamics::euler_zyx(&state.attitude).yaw - 0.5).abs() < 1e-12);
+//! assert!(state.orthonormality_error() < 1e-15);
+//! # Ok(())
+//! # }
+//! ```
 
 mod error;
 mod integrator;
@@ -16,7 +182,7 @@ pub use model::{Model, rk4_step, rk4_step_reference};
 pub use quadrotor::{Quadrotor, QuadrotorInput, QuadrotorState};
 pub use rotation::{
     EulerZyx, GIMBAL_LOCK_COS_PITCH, RollPitchTrig, euler_zyx, orthonormality_error,
-    reorthonormalize, rotation_from_euler_zyx, skew, so3_exp, yaw_with,
+    reorthonormalize, roll_pitch_trig, rotation_from_euler_zyx, skew, so3_exp, yaw_zyx,
 };
 pub use saturation::{QuadrotorLimits, UnicycleLimits};
 pub use unicycle::{Unicycle, UnicycleInput, UnicycleState};

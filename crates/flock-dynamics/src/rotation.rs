@@ -82,6 +82,14 @@ impl RollPitchTrig {
     }
 }
 
+/// The sines and cosines of roll and pitch of `r`, without trigonometric calls
+/// (same as [`RollPitchTrig::from_rotation`]).
+#[inline]
+#[must_use]
+pub fn roll_pitch_trig(r: &Matrix3<f64>) -> RollPitchTrig {
+    RollPitchTrig::from_rotation(r)
+}
+
 /// The ZYX Euler angles of an attitude matrix, `R = Rz(ψ) Ry(θ) Rx(φ)`.
 ///
 /// `θ = atan2(−R₂₀, √(R₂₁² + R₂₂²))` and `φ = atan2(R₂₁, R₂₂)`; yaw is taken
@@ -102,7 +110,7 @@ pub fn euler_zyx(r: &Matrix3<f64>) -> EulerZyx {
     EulerZyx {
         roll,
         pitch,
-        yaw: yaw_with(r, &t),
+        yaw: yaw_zyx(r, &t),
     }
 }
 
@@ -111,7 +119,7 @@ pub fn euler_zyx(r: &Matrix3<f64>) -> EulerZyx {
 /// off `r`: one `atan2`, no other transcendental call.
 #[inline]
 #[must_use]
-pub fn yaw_with(r: &Matrix3<f64>, trig: &RollPitchTrig) -> f64 {
+pub fn yaw_zyx(r: &Matrix3<f64>, trig: &RollPitchTrig) -> f64 {
     let (s, c) = (trig.sin_roll, trig.cos_roll);
     // Rx(φ) removed from the right: the first two rows of R Rx(−φ) are those of Rz(ψ) Ry(θ).
     (s * r[(0, 2)] - c * r[(0, 1)]).atan2(c * r[(1, 1)] - s * r[(1, 2)])
