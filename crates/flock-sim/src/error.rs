@@ -1,0 +1,202 @@
+//! Errors of scenario loading and of runs.
+
+use crate::file::Location;
+use flock_control::ControlError;
+use flock_dynamics::DynamicsError;
+use flock_graph::GraphError;
+
+/// Why a value in a scenario is rejected (the reason part of a
+/// [`ScenarioError::Invalid`]). The same conditions are reported for
+/// scenarios built in Rust.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Invalid {
+    /// A number that must be positive and finite.
+    #[error("must be positive and finite, got {value}")]
+    NotPositive {
+        /// The value given.
+        value: f64,
+    },
+    /// A number that must be finite.
+    #[error("must be finite, got {value}")]
+    NotFinite {
+        /// The value given.
+        value: f64,
+    },
+    /// A vector of the wrong length.
+    #[error("must have {expected} entries, got {got}")]
+    WrongLength {
+        /// What was expected, in words (`"2"`, `"3 or 4"`).
+        expected: &'static str,
+        /// Entries given.
+        got: usize,
+    },
+    /// A duration or interval that is not a whole number of steps.
+    #[error("{value} s is not a whole multiple of dt = {dt} s")]
+    NotMultipleOfDt {
+        /// The value given.
+        value: f64,
+        /// The step.
+        dt: f64,
+    },
+    /// A scenario without agents.
+    #[error("at least one [[agents]] table is required")]
+    NoAgents,
+    /// A key required for this vehicle or timing is missing.
+    #[error("is required for {context}")]
+    Missing {
+        /// For what it is required.
+        context: &'static str,
+    },
+    /// A key that does not apply to this vehicle.
+    #[error("does not apply to vehicle = \"{vehicle}\"")]
+    NotForVehicle {
+        /// The scenario's vehicle.
+        vehicle: &'static str,
+    },
+    /// A path kind that does not fit the vehicle.
+    #[error("path kind \"{kind}\" does not fit vehicle = \"{vehicle}\"")]
+    PathNotForVehicle {
+        /// The path kind.
+        kind: &'static str,
+        /// The vehicle.
+        vehicle: &'static str,
+    },
+    /// A `[formation]` in tracking timing.
+    #[error("a [formation] table has no effect in timing = \"tracking\" and is an error there")]
+    FormationInTracking,
+    /// A scenario name that cannot be a result folder name.
+    #[error(
+        "{name:?} cannot be a folder name: use letters, digits, '_', '-' and '.', not starting with '.'"
+    )]
+    BadName {
+        /// The name given.
+        name: String,
+    },
+    /// The number of agents does not match the formation graph.
+    #[error("the formation graph has {graph} agents but the scenario has {agents}")]
+    GraphSize {
+        /// Agents of the graph.
+        graph: usize,
+        /// Agents of the scenario.
+        agents: usize,
+    },
+    /// An error of the graph layer.
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+    /// An error of the control layer.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+    /// An error of the dynamics layer.
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+}
+
+fn at(location: &Option<Location>) -> String {
+    location.map(|l| format!(":{l}")).unwrap_or_default()
+}
+
+/// A scenario that cannot be read, parsed or accepted. Every message names
+/// the file, the key (where there is one) and the reason, with the TOML line
+/// and column where available.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file cannot be read.
+    #[error("{file}: cannot read the scenario: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Not valid TOML, or not the scenario schema (unknown or missing key,
+    /// wrong type); the message is the TOML parser's.
+    #[error("{file}{}: {message}", at(.location))]
+    Parse {
+        /// The file.
+        file: String,
+        /// Line and column.
+        location: Option<Location>,
+        /// What the parser says.
+        message: String,
+    },
+    /// A value that is well-formed but not acceptable.
+    #[error("{file}{}: {key}: {reason}", at(.location))]
+    Invalid {
+        /// The file.
+        file: String,
+        /// The key, e.g. `agents[2].path.radius` (agent tables counted from 1).
+        key: String,
+        /// Line and column of the value (or of the deepest existing key).
+        location: Option<Location>,
+        /// Why.
+        reason: Invalid,
+    },
+    /// A built-in scenario name that does not exist.
+    #[error("{name}: no such scenario file or built-in scenario (see `flock list`)")]
+    UnknownBuiltin {
+        /// The name given.
+        name: String,
+    },
+}
+
+impl ScenarioError {
+    /// The key of an [`ScenarioError::Invalid`] error.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { key, .. } => Some(key),
+            _ => None,
+        }
+    }
+
+    /// The reason of an [`ScenarioError::Invalid`] error.
+    pub fn reason(&self) -> Option<&Invalid> {
+        match self {
+            Self::Invalid { reason, .. } => Some(reason),
+            _ => None,
+        }
+    }
+}
+
+/// A run that cannot start or that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The scenario given through the Rust API is not acceptable.
+    #[error("invalid scenario: {key}: {reason}")]
+    Invalid {
+        /// The key, as in a scenario file.
+        key: String,
+        /// Why.
+        reason: Invalid,
+    },
+    /// A state, input or path parameter became NaN or infinite.
+    #[error("agent {agent}: {quantity} became non-finite at step {step} (t = {time} s)")]
+    NonFinite {
+        /// The agent, 1-based.
+        agent: usize,
+        /// The step.
+        step: usize,
+        /// Its time `k · dt`.
+        time: f64,
+        /// What became non-finite.
+        quantity: &'static str,
+    },
+    /// A thread pool could not be built.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// Requested threads.
+        threads: usize,
+        /// The reason.
+        message: String,
+    },
+    /// Writing results failed.
+    #[error("{path}: {message}")]
+    Output {
+        /// The file or folder.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// An observer of the run stopped it.
+    #[error("{0}")]
+    Observer(String),
+}

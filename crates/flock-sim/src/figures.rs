@@ -1,0 +1,253 @@
+//! SVG figures of a run (feature `plots`): the figures a reader of the thesis
+//! expects, drawn by flock-plot from the logged samples.
+
+use crate::SimError;
+use crate::file::VehicleKind;
+use crate::scenario::{Fleet, Scenario};
+use crate::sim::{Observer, Sample};
+use flock_plot::{Figure, PlotError, Series, SeriesStyle, agent_series, agent_tracking, write_svg};
+use std::path::{Path, PathBuf};
+
+/// Figures show at most this many agents (the first ones), so that large
+/// flocks still give readable figures and bounded memory.
+pub const MAX_PLOTTED_AGENTS: usize = 12;
+
+/// Points of the desired path drawn per agent.
+const PATH_POINTS: usize = 600;
+
+/// The logged series the figures need, for the first [`MAX_PLOTTED_AGENTS`] agents.
+#[derive(Debug, Clone, Default)]
+pub struct FigureData {
+    vehicle: Option<VehicleKind>,
+    t: Vec<f64>,
+    /// Per agent, per logged instant.
+    position: Vec<Vec<[f64; 3]>>,
+    pos_err: Vec<Vec<f64>>,
+    gamma: Vec<Vec<f64>>,
+    gamma_dot: Vec<Vec<f64>>,
+    angles: Vec<Vec<[f64; 3]>>,
+    theta: Vec<Vec<f64>>,
+    input: Vec<Vec<[f64; 4]>>,
+}
+
+impl FigureData {
+    /// An empty collector.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of agents collected.
+    pub fn agents(&self) -> usize {
+        self.position.len()
+    }
+}
+
+impl Observer for FigureData {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        let n = sample.rows.len().min(MAX_PLOTTED_AGENTS);
+        if self.vehicle.is_none() {
+            self.vehicle = Some(sample.vehicle);
+            for v in [
+                &mut self.pos_err,
+                &mut self.gamma,
+                &mut self.gamma_dot,
+                &mut self.theta,
+            ] {
+                *v = vec![Vec::new(); n];
+            }
+            self.position = vec![Vec::new(); n];
+            self.angles = vec![Vec::new(); n];
+            self.input = vec![Vec::new(); n];
+        }
+        self.t.push(sample.time);
+        for (i, row) in sample.rows.iter().take(n).enumerate() {
+            self.position[i].push(row.position);
+            self.pos_err[i].push(row.pos_err);
+            self.gamma[i].push(row.gamma);
+            self.gamma_dot[i].push(row.gamma_dot);
+            self.angles[i].push(row.angles);
+            self.theta[i].push(row.theta);
+            self.input[i].push(row.input);
+        }
+        Ok(())
+    }
+}
+
+fn over_time<T>(t: &[f64], series: &[Vec<T>], f: impl Fn(&T) -> f64) -> Vec<Vec<(f64, f64)>> {
+    series
+        .iter()
+        .map(|s| t.iter().zip(s).map(|(t, v)| (*t, f(v))).collect())
+        .collect()
+}
+
+fn range(values: &[f64]) -> (f64, f64) {
+    values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        })
+}
+
+/// Samples `p_d(γ)` over `[lo, hi]`.
+fn sampled<P: flock_control::Path>(
+    path: &P,
+    (lo, hi): (f64, f64),
+    f: impl Fn(&P::Point) -> (f64, f64),
+) -> Vec<(f64, f64)> {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Vec::new();
+    }
+    (0..=PATH_POINTS)
+        .map(|k| {
+            let g = lo + (hi - lo) * k as f64 / PATH_POINTS as f64;
+            f(&path.sample(g).p)
+        })
+        .collect()
+}
+
+/// Writes the run's figures into `dir` and returns their paths, in a fixed order.
+///
+/// All vehicles: `gamma.svg`, `gamma_dot.svg` (path-following vehicles) or
+/// `states.svg` (integrators). Unicycles and quadrotors: `trajectory_top.svg`
+/// (actual against desired, top view), `position_error.svg`. Unicycles also
+/// `speed.svg` and `turn_rate.svg`; quadrotors `trajectory_side.svg`
+/// (altitude `−z` against `x`), `roll.svg` and `pitch.svg`.
+///
+/// # Errors
+/// [`PlotError`] naming the file that could not be written.
+pub fn write_figures(
+    scenario: &Scenario,
+    data: &FigureData,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let title = |what: &str| format!("{} — {what}", scenario.name);
+    let t = &data.t;
+    let mut figures: Vec<(&str, Figure)> = Vec::new();
+    let time_figure = |what: &str, y: &str, curves: Vec<Vec<(f64, f64)>>| {
+        Figure::new(title(what))
+            .x_label("t [s]")
+            .y_label(y)
+            .extend(agent_series(curves, SeriesStyle::Line))
+    };
+    match &scenario.fleet {
+        Fleet::Integrator(_) => {
+            figures.push((
+                "states.svg",
+                time_figure("agreement", "x", over_time(t, &data.position, |p| p[0])),
+            ));
+        }
+        Fleet::Unicycle { agents, .. } => {
+            let pairs =
+                agents
+                    .iter()
+                    .zip(&data.position)
+                    .zip(&data.gamma)
+                    .map(|((agent, pos), gamma)| {
+                        let actual = pos.iter().map(|p| (p[0], p[1])).collect();
+                        (actual, sampled(&agent.path, range(gamma), |p| (p.x, p.y)))
+                    });
+            figures.push((
+                "trajectory_top.svg",
+                Figure::new(title("trajectories (top view)"))
+                    .x_label("x [m]")
+                    .y_label("y [m]")
+                    .equal_aspect(true)
+                    .extend(agent_tracking(pairs.collect::<Vec<_>>())),
+            ));
+            figures.push((
+                "speed.svg",
+                time_figure(
+                    "forward speed v",
+                    "v [m/s]",
+                    over_time(t, &data.input, |u| u[0]),
+                ),
+            ));
+            figures.push((
+                "turn_rate.svg",
+                time_figure(
+                    "turn rate ω",
+                    "ω [rad/s]",
+                    over_time(t, &data.input, |u| u[1]),
+                ),
+            ));
+        }
+        Fleet::Quadrotor { agents, .. } => {
+            let top =
+                agents
+                    .iter()
+                    .zip(&data.position)
+                    .zip(&data.gamma)
+                    .map(|((agent, pos), gamma)| {
+                        let actual = pos.iter().map(|p| (p[0], p[1])).collect();
+                        (actual, sampled(&agent.path, range(gamma), |p| (p.x, p.y)))
+                    });
+            figures.push((
+                "trajectory_top.svg",
+                Figure::new(title("trajectories (top view)"))
+                    .x_label("x (north) [m]")
+                    .y_label("y (east) [m]")
+                    .equal_aspect(true)
+                    .extend(agent_tracking(top.collect::<Vec<_>>())),
+            ));
+            let side =
+                agents
+                    .iter()
+                    .zip(&data.position)
+                    .zip(&data.gamma)
+                    .map(|((agent, pos), gamma)| {
+                        let actual = pos.iter().map(|p| (p[0], -p[2])).collect();
+                        (actual, sampled(&agent.path, range(gamma), |p| (p.x, -p.z)))
+                    });
+            figures.push((
+                "trajectory_side.svg",
+                Figure::new(title("trajectories (side view)"))
+                    .x_label("x (north) [m]")
+                    .y_label("altitude −z [m]")
+                    .extend(agent_tracking(side.collect::<Vec<_>>())),
+            ));
+            figures.push((
+                "roll.svg",
+                time_figure("roll φ", "φ [rad]", over_time(t, &data.angles, |a| a[0])),
+            ));
+            figures.push((
+                "pitch.svg",
+                time_figure("pitch θ", "θ [rad]", over_time(t, &data.angles, |a| a[1])),
+            ));
+        }
+    }
+    if scenario.fleet.kind() != VehicleKind::Integrator {
+        figures.push((
+            "position_error.svg",
+            time_figure(
+                "position error",
+                "|p − p_d(γ)| [m]",
+                over_time(t, &data.pos_err, |e| *e),
+            ),
+        ));
+        figures.push((
+            "gamma.svg",
+            time_figure(
+                "path parameters γ",
+                "γ [m]",
+                over_time(t, &data.gamma, |g| *g),
+            ),
+        ));
+        let mut gamma_dot = time_figure("γ̇", "γ̇ [m/s]", over_time(t, &data.gamma_dot, |g| *g));
+        gamma_dot = gamma_dot.series(
+            Series::new(
+                "v_f",
+                vec![(0.0, scenario.speed), (scenario.duration(), scenario.speed)],
+            )
+            .style(SeriesStyle::Dashed)
+            .color(flock_plot::KEY_GREY),
+        );
+        figures.push(("gamma_dot.svg", gamma_dot));
+    }
+    let mut written = Vec::with_capacity(figures.len());
+    for (file, figure) in figures {
+        let path = dir.join(file);
+        write_svg(&figure, &path)?;
+        written.push(path);
+    }
+    Ok(written)
+}

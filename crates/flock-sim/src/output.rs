@@ -1,0 +1,453 @@
+//! Result files (SCENARIOS.md "Result folder"): `trajectory.csv`, streamed,
+//! and `summary.json`.
+
+use crate::error::SimError;
+use crate::file::VehicleKind;
+use crate::scenario::Scenario;
+use crate::sim::{Observer, Sample, Simulation};
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// γ spread below which the formation counts as agreed (MATH.md §8).
+pub const CONSENSUS_SPREAD: f64 = 0.05;
+/// `|γ̇_i − v_f|` below which an agent counts as settled (MATH.md §8).
+pub const SETTLE_TOLERANCE: f64 = 0.01;
+
+/// `summary.json`. Keys of SCENARIOS.md plus a few more (`status`,
+/// `failure`, `dt`, `duration`, `final_gamma`, `settle_time`,
+/// `max_orthonormality_error`). For integrator scenarios the spread and
+/// consensus time are those of the states `x`, and the path quantities are null.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// `"ok"` or `"failed"`.
+    pub status: String,
+    /// Why a failed run stopped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+    /// Scenario name.
+    pub name: String,
+    /// Vehicle kind.
+    pub vehicle: VehicleKind,
+    /// Number of agents.
+    pub agents: usize,
+    /// Steps `N`.
+    pub steps: usize,
+    /// Step `dt` (s).
+    pub dt: f64,
+    /// Simulated duration `N · dt` (s).
+    pub duration: f64,
+    /// `|p − p_d(γ)|` of each agent at the end.
+    pub final_pos_err: Option<Vec<f64>>,
+    /// γ of each agent at the end.
+    pub final_gamma: Option<Vec<f64>>,
+    /// γ̇ of each agent at the end.
+    pub final_gamma_dot: Option<Vec<f64>>,
+    /// max − min of γ (integrators: of x) at the end.
+    pub final_gamma_spread: f64,
+    /// First logged time after which the spread stays below 0.05 (null if
+    /// never or for a single agent).
+    pub consensus_time: Option<f64>,
+    /// Per agent: first logged time after which `|γ̇_i − v_f| < 0.01` (null if never).
+    pub settle_time: Option<Vec<Option<f64>>>,
+    /// `λ₂(L_W)` of the weights used (null for directed or single-agent runs,
+    /// and above `flock_graph::DENSE_SPECTRUM_LIMIT` agents).
+    pub lambda2: Option<f64>,
+    /// Quadrotors: the largest `‖RᵀR − I‖` over the logged rows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_orthonormality_error: Option<f64>,
+    /// Wall-clock seconds of the run (a measurement: not reproducible).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_seconds: Option<f64>,
+    /// `agents · steps / wall_seconds` (a measurement: not reproducible).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agent_steps_per_second: Option<f64>,
+}
+
+/// Builds a [`Summary`] from the logged samples of a run.
+#[derive(Debug, Clone)]
+pub struct SummaryBuilder {
+    summary: Summary,
+    speed: f64,
+    consensus_since: Option<f64>,
+    settled_since: Vec<Option<f64>>,
+    max_orthonormality: f64,
+}
+
+impl SummaryBuilder {
+    /// A builder for a run of `scenario`.
+    pub fn new(scenario: &Scenario) -> Self {
+        let n = scenario.agents();
+        let lambda2 = scenario
+            .formation
+            .as_ref()
+            .and_then(|f| f.weights().ok())
+            .and_then(|w| w.algebraic_connectivity().ok().flatten());
+        Self {
+            summary: Summary {
+                status: "ok".into(),
+                failure: None,
+                name: scenario.name.clone(),
+                vehicle: scenario.fleet.kind(),
+                agents: n,
+                steps: scenario.steps,
+                dt: scenario.dt,
+                duration: scenario.duration(),
+                final_pos_err: None,
+                final_gamma: None,
+                final_gamma_dot: None,
+                final_gamma_spread: 0.0,
+                consensus_time: None,
+                settle_time: None,
+                lambda2,
+                max_orthonormality_error: None,
+                wall_seconds: None,
+                agent_steps_per_second: None,
+            },
+            speed: scenario.speed,
+            consensus_since: None,
+            settled_since: vec![None; n],
+            max_orthonormality: 0.0,
+        }
+    }
+
+    /// Marks the run failed with `reason`.
+    pub fn fail(&mut self, reason: &str) {
+        self.summary.status = "failed".into();
+        self.summary.failure = Some(reason.to_owned());
+    }
+
+    /// Records the measured wall time.
+    pub fn measured(&mut self, wall_seconds: f64) {
+        self.summary.wall_seconds = Some(wall_seconds);
+        let agent_steps = (self.summary.agents * self.summary.steps) as f64;
+        self.summary.agent_steps_per_second =
+            (wall_seconds > 0.0).then(|| agent_steps / wall_seconds);
+    }
+
+    /// The summary so far (complete after the final sample).
+    pub fn finish(mut self) -> Summary {
+        if self.summary.vehicle == VehicleKind::Quadrotor {
+            self.summary.max_orthonormality_error = Some(self.max_orthonormality);
+        }
+        self.summary
+    }
+}
+
+fn spread(values: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if hi >= lo { hi - lo } else { 0.0 }
+}
+
+impl Observer for SummaryBuilder {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        let integrator = sample.vehicle == VehicleKind::Integrator;
+        let value = |r: &crate::AgentRow| if integrator { r.position[0] } else { r.gamma };
+        let s = spread(sample.rows.iter().map(value));
+        if s < CONSENSUS_SPREAD {
+            self.consensus_since.get_or_insert(sample.time);
+        } else {
+            self.consensus_since = None;
+        }
+        if !integrator {
+            for (since, row) in self.settled_since.iter_mut().zip(sample.rows) {
+                if (row.gamma_dot - self.speed).abs() < SETTLE_TOLERANCE {
+                    since.get_or_insert(sample.time);
+                } else {
+                    *since = None;
+                }
+            }
+        }
+        for row in sample.rows {
+            self.max_orthonormality = self.max_orthonormality.max(row.orthonormality);
+        }
+        if sample.is_final {
+            let summary = &mut self.summary;
+            summary.final_gamma_spread = s;
+            summary.consensus_time = if sample.rows.len() > 1 {
+                self.consensus_since
+            } else {
+                None
+            };
+            if !integrator {
+                summary.final_pos_err = Some(sample.rows.iter().map(|r| r.pos_err).collect());
+                summary.final_gamma = Some(sample.rows.iter().map(|r| r.gamma).collect());
+                summary.final_gamma_dot = Some(sample.rows.iter().map(|r| r.gamma_dot).collect());
+                summary.settle_time = Some(self.settled_since.clone());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The `trajectory.csv` header of a vehicle kind.
+pub fn csv_header(vehicle: VehicleKind) -> &'static [&'static str] {
+    match vehicle {
+        VehicleKind::Integrator => &["t", "agent", "x", "u"],
+        VehicleKind::Unicycle => &[
+            "t",
+            "agent",
+            "x",
+            "y",
+            "theta",
+            "v",
+            "omega",
+            "gamma",
+            "gamma_dot",
+            "v_d",
+            "pos_err",
+            "lyapunov",
+        ],
+        VehicleKind::Quadrotor => &[
+            "t",
+            "agent",
+            "x",
+            "y",
+            "z",
+            "roll",
+            "pitch",
+            "yaw",
+            "thrust",
+            "omega_x",
+            "omega_y",
+            "omega_z",
+            "gamma",
+            "gamma_dot",
+            "v_d",
+            "pos_err",
+            "lyapunov",
+        ],
+    }
+}
+
+/// The numeric columns after `t, agent` of one row, in header order.
+pub fn csv_values(vehicle: VehicleKind, r: &crate::AgentRow) -> Vec<f64> {
+    match vehicle {
+        VehicleKind::Integrator => vec![r.position[0], r.input[0]],
+        VehicleKind::Unicycle => vec![
+            r.position[0],
+            r.position[1],
+            r.theta,
+            r.input[0],
+            r.input[1],
+            r.gamma,
+            r.gamma_dot,
+            r.v_d,
+            r.pos_err,
+            r.lyapunov,
+        ],
+        VehicleKind::Quadrotor => vec![
+            r.position[0],
+            r.position[1],
+            r.position[2],
+            r.angles[0],
+            r.angles[1],
+            r.angles[2],
+            r.input[0],
+            r.input[1],
+            r.input[2],
+            r.input[3],
+            r.gamma,
+            r.gamma_dot,
+            r.v_d,
+            r.pos_err,
+            r.lyapunov,
+        ],
+    }
+}
+
+/// Streams logged rows to a `trajectory.csv` (nothing is accumulated).
+///
+/// Numbers are written in Rust's shortest round-trip form, so they read back
+/// to the same `f64`.
+pub struct TrajectoryWriter<W: Write> {
+    out: csv::Writer<W>,
+    path: String,
+    header_written: bool,
+    buffer: String,
+}
+
+impl TrajectoryWriter<BufWriter<File>> {
+    /// Creates (truncates) the file at `path`.
+    ///
+    /// # Errors
+    /// [`SimError::Output`] naming the file.
+    pub fn create(path: &Path) -> Result<Self, SimError> {
+        let file = File::create(path).map_err(|e| output_error(path, e))?;
+        Ok(Self::new(
+            BufWriter::with_capacity(1 << 16, file),
+            &path.display().to_string(),
+        ))
+    }
+}
+
+impl<W: Write> TrajectoryWriter<W> {
+    /// A writer on any sink; `name` is used in error messages.
+    pub fn new(sink: W, name: &str) -> Self {
+        Self {
+            out: csv::Writer::from_writer(sink),
+            path: name.to_owned(),
+            header_written: false,
+            buffer: String::new(),
+        }
+    }
+
+    /// Flushes buffered rows.
+    ///
+    /// # Errors
+    /// [`SimError::Output`] naming the file.
+    pub fn flush(&mut self) -> Result<(), SimError> {
+        self.out.flush().map_err(|e| SimError::Output {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Flushes and returns the sink.
+    ///
+    /// # Errors
+    /// [`SimError::Output`] naming the file.
+    pub fn into_inner(self) -> Result<W, SimError> {
+        let path = self.path;
+        self.out.into_inner().map_err(|e| SimError::Output {
+            path,
+            message: e.to_string(),
+        })
+    }
+}
+
+impl<W: Write> Observer for TrajectoryWriter<W> {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        use std::fmt::Write as _;
+        let err = |e: csv::Error| SimError::Output {
+            path: self.path.clone(),
+            message: e.to_string(),
+        };
+        if !self.header_written {
+            self.out
+                .write_record(csv_header(sample.vehicle))
+                .map_err(err)?;
+            self.header_written = true;
+        }
+        for (i, row) in sample.rows.iter().enumerate() {
+            self.buffer.clear();
+            let _ = write!(self.buffer, "{:?}", sample.time);
+            self.out.write_field(&self.buffer).map_err(err)?;
+            self.buffer.clear();
+            let _ = write!(self.buffer, "{}", i + 1);
+            self.out.write_field(&self.buffer).map_err(err)?;
+            for v in csv_values(sample.vehicle, row) {
+                self.buffer.clear();
+                let _ = write!(self.buffer, "{v:?}");
+                self.out.write_field(&self.buffer).map_err(err)?;
+            }
+            self.out.write_record(None::<&[u8]>).map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
+fn output_error(path: &Path, e: std::io::Error) -> SimError {
+    SimError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Hands each sample to several observers in turn.
+pub struct Tee<'a>(pub Vec<&'a mut dyn Observer>);
+
+impl Observer for Tee<'_> {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        for o in &mut self.0 {
+            o.observe(sample)?;
+        }
+        Ok(())
+    }
+}
+
+/// How [`run_to_folder`] runs and what it writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Worker threads (1 = the calling thread).
+    pub threads: usize,
+    /// Write `trajectory.csv`.
+    pub trajectory: bool,
+    /// Put the measurements `wall_seconds`, `agent_steps_per_second` in the summary.
+    pub measurements: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            threads: 1,
+            trajectory: true,
+            measurements: true,
+        }
+    }
+}
+
+/// Runs `scenario` and writes `<out>/<name>/trajectory.csv` and `summary.json`;
+/// `extra` sees every sample too (figures, progress, metrics).
+///
+/// The folder is created only once the scenario has been accepted. A run that
+/// fails midway keeps the rows written so far and records `"status": "failed"`
+/// with the reason in `summary.json`, then returns the error.
+///
+/// # Errors
+/// [`SimError`]: an invalid scenario (nothing written), an output folder or
+/// file that cannot be written, or a failed run.
+pub fn run_to_folder(
+    scenario: &Scenario,
+    out: &Path,
+    options: RunOptions,
+    extra: &mut dyn Observer,
+) -> Result<(Summary, PathBuf), SimError> {
+    let mut sim = Simulation::new(scenario)?.with_threads(options.threads)?;
+    let dir = out.join(&scenario.name);
+    std::fs::create_dir_all(&dir).map_err(|e| output_error(&dir, e))?;
+    let mut summary = SummaryBuilder::new(scenario);
+    let mut trajectory = if options.trajectory {
+        Some(TrajectoryWriter::create(&dir.join("trajectory.csv"))?)
+    } else {
+        None
+    };
+    let start = Instant::now();
+    let result = {
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, extra];
+        if let Some(t) = trajectory.as_mut() {
+            observers.push(t);
+        }
+        sim.run(&mut Tee(observers))
+    };
+    let wall = start.elapsed().as_secs_f64();
+    if let Some(t) = trajectory.as_mut() {
+        t.flush()?;
+    }
+    if let Err(e) = &result {
+        summary.fail(&e.to_string());
+    }
+    if options.measurements {
+        summary.measured(wall);
+    }
+    let summary = summary.finish();
+    write_summary(&summary, &dir.join("summary.json"))?;
+    result.map(|()| (summary, dir))
+}
+
+/// Writes `summary` as pretty JSON with a final newline.
+///
+/// # Errors
+/// [`SimError::Output`] naming the file.
+pub fn write_summary(summary: &Summary, path: &Path) -> Result<(), SimError> {
+    let mut text = serde_json::to_string_pretty(summary).map_err(|e| SimError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    text.push('\n');
+    std::fs::write(path, text).map_err(|e| output_error(path, e))
+}

@@ -1,0 +1,751 @@
+//! The sampled-data stepping loop of MATH.md §6.
+
+use crate::error::SimError;
+use crate::file::VehicleKind;
+use crate::scenario::{Fleet, Scenario};
+use flock_consensus::{SpeedConsensus, neighbour_disagreement};
+use flock_control::{
+    Path, Path2, Path3, QuadrotorController, SpeedAssignment, Timing, UnicycleController,
+};
+use flock_dynamics::{
+    Model, Quadrotor, QuadrotorInput, QuadrotorLimits, QuadrotorState, Unicycle, UnicycleLimits,
+    UnicycleState, euler_zyx, orthonormality_error,
+};
+use flock_graph::Graph;
+use rayon::prelude::*;
+
+/// Agents per rayon task: below this a step runs on one thread.
+const PARALLEL_GRAIN: usize = 2048;
+
+/// What is logged of one agent at one logged instant (SCENARIOS.md
+/// `trajectory.csv`); fields that do not apply to the vehicle are zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AgentRow {
+    /// Position: integrator `[x, 0, 0]`, unicycle `[x, y, 0]`, quadrotor NED `[x, y, z]`.
+    pub position: [f64; 3],
+    /// Unicycle heading θ (integrated, not wrapped); quadrotor ZYX `[roll, pitch, yaw]`
+    /// in `angles`.
+    pub theta: f64,
+    /// Quadrotor ZYX Euler angles `[roll, pitch, yaw]` (rad).
+    pub angles: [f64; 3],
+    /// Saturated input applied over `[t, t + dt)`: integrator `[u, …]`, unicycle
+    /// `[v, ω, …]`, quadrotor `[T, ω_x, ω_y, ω_z]`.
+    pub input: [f64; 4],
+    /// Path parameter γ.
+    pub gamma: f64,
+    /// Its rate γ̇.
+    pub gamma_dot: f64,
+    /// The speed assignment `v_d`.
+    pub v_d: f64,
+    /// `|p − p_d(γ)|`.
+    pub pos_err: f64,
+    /// The Lyapunov value `V` of MATH.md.
+    pub lyapunov: f64,
+    /// Quadrotor `‖RᵀR − I‖` (0 for other vehicles).
+    pub orthonormality: f64,
+}
+
+/// One logged instant: step `k`, time `t_k = k · dt`, one row per agent.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// The step `k`.
+    pub step: usize,
+    /// `t_k = k · dt`.
+    pub time: f64,
+    /// Whether this is the final step `k = N`.
+    pub is_final: bool,
+    /// The vehicle kind (which row fields apply).
+    pub vehicle: VehicleKind,
+    /// One row per agent, in agent order.
+    pub rows: &'a [AgentRow],
+}
+
+/// An owned [`Sample`], as yielded by [`Simulation::samples`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct OwnedSample {
+    /// The step `k`.
+    pub step: usize,
+    /// `t_k`.
+    pub time: f64,
+    /// One row per agent.
+    pub rows: Vec<AgentRow>,
+}
+
+/// Receives every logged sample of a run.
+pub trait Observer {
+    /// Called at each logged step, in order; an error stops the run.
+    ///
+    /// # Errors
+    /// Whatever the observer decides; the run stops with it.
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError>;
+}
+
+impl<F: FnMut(&Sample<'_>) -> Result<(), SimError>> Observer for F {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        self(sample)
+    }
+}
+
+/// The read-only part of a path-following fleet: paths, initial `γ`, law,
+/// model and limits.
+#[derive(Debug, Clone)]
+struct PathFleet<P, C, M, L> {
+    paths: Vec<P>,
+    gamma0: Vec<f64>,
+    controller: C,
+    model: M,
+    limits: L,
+}
+
+/// One agent's step of a path-following fleet: evaluate the law at `t_k`,
+/// saturate, optionally fill the logged row, optionally integrate.
+trait AgentLaw: Sync {
+    type State: Copy + Send + Sync;
+
+    #[allow(clippy::too_many_arguments)]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut Self::State,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    );
+}
+
+/// The exact update of the virtual target over a step with `γ̈` held (MATH.md §6).
+#[inline]
+fn advance_target(gamma: &mut f64, gamma_dot: &mut f64, gamma_ddot: f64, dt: f64, timing: Timing) {
+    if timing == Timing::PathFollowing {
+        *gamma += dt * *gamma_dot + 0.5 * dt * dt * gamma_ddot;
+        *gamma_dot += dt * gamma_ddot;
+    }
+}
+
+impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits> {
+    type State = UnicycleState;
+
+    #[inline]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut UnicycleState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) {
+        let path = &self.paths[i];
+        let out = self
+            .controller
+            .control(state, path, *gamma, *gamma_dot, speed);
+        let u = self.limits.saturate(out.input);
+        if let Some(row) = row {
+            let p = path.sample(*gamma).p;
+            *row = AgentRow {
+                position: [state.x, state.y, 0.0],
+                theta: state.theta,
+                angles: [0.0; 3],
+                input: [u.v, u.omega, 0.0, 0.0],
+                gamma: *gamma,
+                gamma_dot: *gamma_dot,
+                v_d: speed.v_d,
+                pos_err: (state.x - p.x).hypot(state.y - p.y),
+                lyapunov: out.lyapunov,
+                orthonormality: 0.0,
+            };
+        }
+        if integrate {
+            *state = self.model.step(state, &u, dt);
+            advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
+        }
+    }
+}
+
+impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimits> {
+    type State = QuadrotorState;
+
+    #[inline]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut QuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) {
+        let path = &self.paths[i];
+        let out = self
+            .controller
+            .control(state, path, *gamma, *gamma_dot, speed);
+        let u: QuadrotorInput = self.limits.saturate(out.input);
+        if let Some(row) = row {
+            let p = path.sample(*gamma).p;
+            let euler = euler_zyx(&state.attitude);
+            *row = AgentRow {
+                position: [state.position.x, state.position.y, state.position.z],
+                theta: 0.0,
+                angles: [euler.roll, euler.pitch, euler.yaw],
+                input: [u.thrust, u.omega.x, u.omega.y, u.omega.z],
+                gamma: *gamma,
+                gamma_dot: *gamma_dot,
+                v_d: speed.v_d,
+                pos_err: (state.position - p).norm(),
+                lyapunov: out.lyapunov,
+                orthonormality: orthonormality_error(&state.attitude),
+            };
+        }
+        if integrate {
+            *state = self.model.step(state, &u, dt);
+            advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
+        }
+    }
+}
+
+/// Runs `fleet.agent` over every agent, on `pool` when given. Every agent
+/// reads only its own data and the speed assignment computed before, so the
+/// result does not depend on the split.
+#[allow(clippy::too_many_arguments)]
+fn for_each_agent<F: AgentLaw>(
+    fleet: &F,
+    states: &mut [F::State],
+    gamma: &mut [f64],
+    gamma_dot: &mut [f64],
+    rows: &mut [AgentRow],
+    v_d: &[f64],
+    v_d_dot: &[f64],
+    dt: f64,
+    timing: Timing,
+    log: bool,
+    integrate: bool,
+    pool: Option<&rayon::ThreadPool>,
+) {
+    let body = |(i, ((s, (g, gd)), row)): (
+        usize,
+        ((&mut F::State, (&mut f64, &mut f64)), &mut AgentRow),
+    )| {
+        let speed = SpeedAssignment {
+            v_d: v_d[i],
+            v_d_dot: v_d_dot[i],
+        };
+        fleet.agent(
+            i,
+            s,
+            g,
+            gd,
+            speed,
+            dt,
+            timing,
+            log.then_some(row),
+            integrate,
+        );
+    };
+    match pool {
+        Some(pool) => pool.install(|| {
+            states
+                .par_iter_mut()
+                .zip(gamma.par_iter_mut().zip(gamma_dot.par_iter_mut()))
+                .zip(rows.par_iter_mut())
+                .enumerate()
+                .with_min_len(PARALLEL_GRAIN)
+                .for_each(body)
+        }),
+        None => states
+            .iter_mut()
+            .zip(gamma.iter_mut().zip(gamma_dot.iter_mut()))
+            .zip(rows.iter_mut())
+            .enumerate()
+            .for_each(body),
+    }
+}
+
+type UnicycleFleet = PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>;
+type QuadrotorFleet = PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimits>;
+
+#[derive(Debug, Clone)]
+enum Vehicles {
+    Integrator {
+        x: Vec<f64>,
+        u: Vec<f64>,
+    },
+    Unicycle {
+        states: Vec<UnicycleState>,
+        fleet: UnicycleFleet,
+    },
+    Quadrotor {
+        states: Vec<QuadrotorState>,
+        fleet: QuadrotorFleet,
+    },
+}
+
+/// A running simulation of a [`Scenario`].
+///
+/// Each [`Simulation::step`] evaluates every agent's controller once from the
+/// state at `t_k` and the neighbours' `(γ_j, γ̇_j)` at `t_k`, holds the
+/// saturated inputs over the step, advances the vehicles by one RK4 step and
+/// the virtual targets exactly (MATH.md §6). Results are bit-identical for
+/// the same scenario whatever the number of threads.
+#[derive(Debug)]
+pub struct Simulation {
+    name: String,
+    dt: f64,
+    steps: usize,
+    log_every: usize,
+    timing: Timing,
+    speed: f64,
+    consensus: Option<SpeedConsensus>,
+    vehicles: Vehicles,
+    k: usize,
+    gamma: Vec<f64>,
+    gamma_dot: Vec<f64>,
+    v_d: Vec<f64>,
+    v_d_dot: Vec<f64>,
+    rows: Vec<AgentRow>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl Simulation {
+    /// Prepares a run of `scenario` on one thread.
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] if the scenario does not pass [`Scenario::check`].
+    pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        scenario.check()?;
+        let n = scenario.agents();
+        let consensus = match &scenario.formation {
+            Some(formation) => {
+                let weights = formation.weights().map_err(|reason| SimError::Invalid {
+                    key: "formation".into(),
+                    reason,
+                })?;
+                let consensus = SpeedConsensus::new(weights, scenario.speed).map_err(|_| {
+                    SimError::Invalid {
+                        key: "speed".into(),
+                        reason: crate::Invalid::NotFinite {
+                            value: scenario.speed,
+                        },
+                    }
+                })?;
+                Some(consensus)
+            }
+            None => None,
+        };
+        let invalid = |key: &str, e: flock_control::ControlError| SimError::Invalid {
+            key: key.into(),
+            reason: e.into(),
+        };
+        let (vehicles, gamma0) = match &scenario.fleet {
+            Fleet::Integrator(x) => (
+                Vehicles::Integrator {
+                    x: x.clone(),
+                    u: vec![0.0; n],
+                },
+                vec![0.0; n],
+            ),
+            Fleet::Unicycle {
+                gains,
+                limits,
+                agents,
+            } => {
+                let controller = UnicycleController::new(*gains, scenario.timing)
+                    .map_err(|e| invalid("controller", e))?;
+                let gamma0: Vec<f64> = agents.iter().map(|a| a.gamma0).collect();
+                (
+                    Vehicles::Unicycle {
+                        states: agents.iter().map(|a| a.start).collect(),
+                        fleet: PathFleet {
+                            paths: agents.iter().map(|a| a.path).collect(),
+                            gamma0: gamma0.clone(),
+                            controller,
+                            model: Unicycle,
+                            limits: *limits,
+                        },
+                    },
+                    gamma0,
+                )
+            }
+            Fleet::Quadrotor {
+                gains,
+                model,
+                limits,
+                agents,
+            } => {
+                let controller = QuadrotorController::new(
+                    *gains,
+                    model.mass(),
+                    model.gravity(),
+                    scenario.timing,
+                )
+                .map_err(|e| invalid("controller", e))?;
+                let gamma0: Vec<f64> = agents.iter().map(|a| a.gamma0).collect();
+                (
+                    Vehicles::Quadrotor {
+                        states: agents.iter().map(|a| a.start).collect(),
+                        fleet: PathFleet {
+                            paths: agents.iter().map(|a| a.path).collect(),
+                            gamma0: gamma0.clone(),
+                            controller,
+                            model: *model,
+                            limits: *limits,
+                        },
+                    },
+                    gamma0,
+                )
+            }
+        };
+        // MATH.md §6: γ(0) from the scenario, γ̇(0) = 0 (tracking: γ̇ ≡ speed).
+        let gamma_dot0 = if scenario.timing == Timing::Tracking {
+            scenario.speed
+        } else {
+            0.0
+        };
+        Ok(Self {
+            name: scenario.name.clone(),
+            dt: scenario.dt,
+            steps: scenario.steps,
+            log_every: scenario.log_every,
+            timing: scenario.timing,
+            speed: scenario.speed,
+            consensus,
+            vehicles,
+            k: 0,
+            gamma: gamma0,
+            gamma_dot: vec![gamma_dot0; n],
+            v_d: vec![scenario.speed; n],
+            v_d_dot: vec![0.0; n],
+            rows: vec![AgentRow::default(); n],
+            pool: None,
+        })
+    }
+
+    /// Runs the steps on `threads` worker threads (1 = the calling thread).
+    /// Results do not depend on it.
+    ///
+    /// # Errors
+    /// [`SimError::Threads`] if the pool cannot be built.
+    pub fn with_threads(mut self, threads: usize) -> Result<Self, SimError> {
+        let threads = threads.max(1);
+        self.pool = if threads == 1 {
+            None
+        } else {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| SimError::Threads {
+                        threads,
+                        message: e.to_string(),
+                    })?,
+            )
+        };
+        Ok(self)
+    }
+
+    /// The scenario name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.gamma.len()
+    }
+
+    /// The current step `k`.
+    pub fn current_step(&self) -> usize {
+        self.k
+    }
+
+    /// Total steps `N`.
+    pub fn total_steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The step `dt`.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The current time `t_k = k · dt`.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.dt
+    }
+
+    /// Whether all `N` steps are done.
+    pub fn is_done(&self) -> bool {
+        self.k >= self.steps
+    }
+
+    /// The path parameters `γ` at `t_k`.
+    pub fn gamma(&self) -> &[f64] {
+        &self.gamma
+    }
+
+    /// The rates `γ̇` at `t_k`.
+    pub fn gamma_dot(&self) -> &[f64] {
+        &self.gamma_dot
+    }
+
+    /// The weights `W` of the formation, if any.
+    pub fn weights(&self) -> Option<&Graph> {
+        self.consensus.as_ref().map(SpeedConsensus::weights)
+    }
+
+    /// The vehicle kind.
+    pub fn vehicle(&self) -> VehicleKind {
+        match self.vehicles {
+            Vehicles::Integrator { .. } => VehicleKind::Integrator,
+            Vehicles::Unicycle { .. } => VehicleKind::Unicycle,
+            Vehicles::Quadrotor { .. } => VehicleKind::Quadrotor,
+        }
+    }
+
+    /// Runs to the end, handing every logged sample (every `log_every` steps
+    /// and the final step) to `observer`.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] when a state becomes NaN or infinite, or the
+    /// observer's error.
+    pub fn run<O: Observer + ?Sized>(&mut self, observer: &mut O) -> Result<(), SimError> {
+        while self.k < self.steps {
+            let log = self.k % self.log_every == 0;
+            self.advance(log)?;
+            if log {
+                observer.observe(&self.sample_at(self.k - 1))?;
+            }
+        }
+        // k = N: the final row, with the inputs that would be applied next.
+        self.evaluate_rows();
+        observer.observe(&self.sample_at(self.k))
+    }
+
+    /// Advances by one step without logging.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] when a state becomes NaN or infinite.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        if self.k >= self.steps {
+            return Ok(());
+        }
+        self.advance(false)
+    }
+
+    /// The rows of the current instant (evaluating the controllers without
+    /// stepping).
+    pub fn current_rows(&mut self) -> &[AgentRow] {
+        self.evaluate_rows();
+        &self.rows
+    }
+
+    /// Runs to the end and returns the logged samples (owned). Convenient for
+    /// small runs; use [`Simulation::run`] with an [`Observer`] to stream.
+    ///
+    /// # Errors
+    /// As [`Simulation::run`].
+    pub fn samples(mut self) -> Result<Vec<OwnedSample>, SimError> {
+        let mut out = Vec::new();
+        self.run(&mut |s: &Sample<'_>| {
+            out.push(OwnedSample {
+                step: s.step,
+                time: s.time,
+                rows: s.rows.to_vec(),
+            });
+            Ok(())
+        })?;
+        Ok(out)
+    }
+
+    fn sample_at(&self, step: usize) -> Sample<'_> {
+        Sample {
+            step,
+            time: step as f64 * self.dt,
+            is_final: step == self.steps,
+            vehicle: self.vehicle(),
+            rows: &self.rows,
+        }
+    }
+
+    /// Speed assignment at `t_k` from everyone's `(γ, γ̇)` at `t_k`.
+    fn assign_speeds(&mut self) {
+        match self.timing {
+            Timing::Tracking => {
+                let t = self.k as f64 * self.dt;
+                let gamma0 = match &self.vehicles {
+                    Vehicles::Unicycle { fleet, .. } => &fleet.gamma0,
+                    Vehicles::Quadrotor { fleet, .. } => &fleet.gamma0,
+                    Vehicles::Integrator { .. } => return,
+                };
+                for (g, g0) in self.gamma.iter_mut().zip(gamma0) {
+                    *g = g0 + self.speed * t;
+                }
+                self.gamma_dot.fill(self.speed);
+                self.v_d.fill(self.speed);
+                self.v_d_dot.fill(0.0);
+            }
+            Timing::PathFollowing => {
+                if let Some(c) = &self.consensus {
+                    let (gamma, gamma_dot) = (&self.gamma, &self.gamma_dot);
+                    let assign = |(i, (v, vd)): (usize, (&mut f64, &mut f64))| {
+                        (*v, *vd) = c.assign_agent(i, gamma, gamma_dot);
+                    };
+                    match &self.pool {
+                        Some(pool) if self.v_d.len() >= 2 * PARALLEL_GRAIN => pool.install(|| {
+                            self.v_d
+                                .par_iter_mut()
+                                .zip(self.v_d_dot.par_iter_mut())
+                                .enumerate()
+                                .with_min_len(PARALLEL_GRAIN)
+                                .for_each(assign)
+                        }),
+                        _ => self
+                            .v_d
+                            .iter_mut()
+                            .zip(self.v_d_dot.iter_mut())
+                            .enumerate()
+                            .for_each(assign),
+                    }
+                }
+            }
+        }
+    }
+
+    /// Fills the rows for the current instant without stepping.
+    fn evaluate_rows(&mut self) {
+        self.pass(true, false);
+    }
+
+    /// One step `k → k + 1`, filling the rows of step `k` when `log`.
+    fn advance(&mut self, log: bool) -> Result<(), SimError> {
+        self.pass(log, true);
+        self.k += 1;
+        self.check_finite()
+    }
+
+    /// Speed assignment, then one law evaluation per agent (and the
+    /// integration over `[t_k, t_k + dt)` when `integrate`).
+    fn pass(&mut self, log: bool, integrate: bool) {
+        self.assign_speeds();
+        let dt = self.dt;
+        let pool = self
+            .pool
+            .as_ref()
+            .filter(|_| self.gamma.len() >= 2 * PARALLEL_GRAIN);
+        match &mut self.vehicles {
+            Vehicles::Integrator { x, u } => {
+                // u at t_k from everyone's x at t_k, then x ← x + dt u (MATH.md §6).
+                match &self.consensus {
+                    Some(c) => {
+                        for (i, ui) in u.iter_mut().enumerate() {
+                            *ui = neighbour_disagreement(c.weights(), i, x);
+                        }
+                    }
+                    None => u.fill(0.0),
+                }
+                if log {
+                    for ((row, xi), ui) in self.rows.iter_mut().zip(x.iter()).zip(u.iter()) {
+                        *row = AgentRow {
+                            position: [*xi, 0.0, 0.0],
+                            input: [*ui, 0.0, 0.0, 0.0],
+                            ..AgentRow::default()
+                        };
+                    }
+                }
+                if integrate {
+                    for (xi, ui) in x.iter_mut().zip(u.iter()) {
+                        *xi += dt * ui;
+                    }
+                }
+            }
+            Vehicles::Unicycle { states, fleet } => for_each_agent(
+                fleet,
+                states,
+                &mut self.gamma,
+                &mut self.gamma_dot,
+                &mut self.rows,
+                &self.v_d,
+                &self.v_d_dot,
+                dt,
+                self.timing,
+                log,
+                integrate,
+                pool,
+            ),
+            Vehicles::Quadrotor { states, fleet } => for_each_agent(
+                fleet,
+                states,
+                &mut self.gamma,
+                &mut self.gamma_dot,
+                &mut self.rows,
+                &self.v_d,
+                &self.v_d_dot,
+                dt,
+                self.timing,
+                log,
+                integrate,
+                pool,
+            ),
+        }
+    }
+
+    /// Names the first agent whose state became non-finite.
+    fn check_finite(&self) -> Result<(), SimError> {
+        let fail = |agent: usize, quantity: &'static str| {
+            Err(SimError::NonFinite {
+                agent: agent + 1,
+                step: self.k,
+                time: self.k as f64 * self.dt,
+                quantity,
+            })
+        };
+        for (i, (g, gd)) in self.gamma.iter().zip(&self.gamma_dot).enumerate() {
+            if !g.is_finite() {
+                return fail(i, "gamma");
+            }
+            if !gd.is_finite() {
+                return fail(i, "gamma_dot");
+            }
+        }
+        match &self.vehicles {
+            Vehicles::Integrator { x, .. } => {
+                if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+                    return fail(i, "x");
+                }
+            }
+            Vehicles::Unicycle { states, .. } => {
+                for (i, s) in states.iter().enumerate() {
+                    if !(s.x.is_finite() && s.y.is_finite()) {
+                        return fail(i, "position");
+                    }
+                    if !s.theta.is_finite() {
+                        return fail(i, "theta");
+                    }
+                }
+            }
+            Vehicles::Quadrotor { states, .. } => {
+                for (i, s) in states.iter().enumerate() {
+                    if !s.position.iter().all(|v| v.is_finite()) {
+                        return fail(i, "position");
+                    }
+                    if !s.attitude.iter().all(|v| v.is_finite()) {
+                        return fail(i, "attitude");
+                    }
+                    if !s.velocity.iter().all(|v| v.is_finite()) {
+                        return fail(i, "velocity");
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
