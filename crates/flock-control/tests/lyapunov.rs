@@ -145,16 +145,21 @@ fn quadrotor_gains() -> impl Strategy<Value = QuadrotorGains> {
     (
         (0.1..10.0f64, 0.05..5.0f64, 0.1..20.0f64, 0.1..10.0f64),
         (-1.0..1.0f64, -1.0..1.0f64, 0.2..1.0f64, prop::bool::ANY),
-        -4.0..4.0f64,
+        (-4.0..4.0f64, prop::bool::weighted(0.25)),
     )
         .prop_map(
-            |((ke, kphi, kgamma, kpsi), (d1, d2, d3, flip), yaw)| QuadrotorGains {
-                ke,
-                kphi,
-                kgamma,
-                kpsi,
-                delta: Vector3::new(d1, d2, if flip { -d3 } else { d3 }),
-                yaw,
+            |((ke, kphi, kgamma, kpsi), (d1, d2, d3, flip), (yaw, vertical))| {
+                // A quarter of the cases use the thesis's shape δ = (0, 0, δ₃), for which
+                // the law takes its entry-wise path.
+                let (d1, d2) = if vertical { (0.0, 0.0) } else { (d1, d2) };
+                QuadrotorGains {
+                    ke,
+                    kphi,
+                    kgamma,
+                    kpsi,
+                    delta: Vector3::new(d1, d2, if flip { -d3 } else { d3 }),
+                    yaw,
+                }
             },
         )
 }
