@@ -1,6 +1,181 @@
 //! Paths with exact derivatives and the Lyapunov path-following laws for unicycles and quadrotors.
 //!
-//! (Full documentation below is completed with the laws.)
+//! This crate implements MATH.md §2–§4 (the authoritative statement; the thesis's
+//! chapter 4 as corrected by MATH.md §7): desired paths `p_d(γ)` with closed-form
+//! `p_d'`, `p_d''` ([`Path2`], [`Path3`]), and one control law per vehicle, each of
+//! which also drives the virtual target `γ` (its `γ̈`) and reports its Lyapunov
+//! function. The laws are pure functions of the sampled state: no allocation, no
+//! dynamic dispatch, no saturation (the caller applies the vehicle's limits from
+//! `flock-dynamics` afterwards) and no integration (MATH.md §6 is the caller's).
+//!
+//! # Conventions
+//!
+//! * Unicycle: planar inertial frame, heading `θ`, `R(θ) = [[cos θ, −sin θ], [sin θ, cos θ]]`
+//!   (body → inertial).
+//! * Quadrotor: inertial **NED** (x north, y east, z down: altitude is `−z`), body
+//!   **FRD** (x forward, y right, z down); `R ∈ SO(3)` maps body to inertial
+//!   coordinates; `v` is the body-frame velocity; thrust `T ≥ 0` acts along `−z_B`;
+//!   `ω` are body rates. Roll `φ`, pitch `θ`, yaw `ψ` are ZYX Euler angles,
+//!   `R = Rz(ψ) Ry(θ) Rx(φ)`.
+//! * `sk(w) x = w × x`, `e3 = (0, 0, 1)`. The speed error is `z = γ̇ − v_d`, i.e.
+//!   `γ̇ = v_d + z` (thesis 4.24; 4.25's `z − v_d` is a sign typo, MATH.md §7).
+//!
+//! # Paths (MATH.md §2, SCENARIOS.md)
+//!
+//! With `s = γ/scale + phase`: circle `c + r (sin s, cos s [, 0])`; line `c + γ d`
+//! (`d` not normalised); lemniscate `c + a (sin s, sin s cos s [, 0])`; helix
+//! `c + (r sin s, r cos s, −climb·s)` (3-D only). Each sample costs one `sin_cos`.
+//! In 3-D the planar kinds lie in the horizontal plane `z = c₃`.
+//!
+//! # Unicycle law (MATH.md §3; thesis 4.5–4.7, 4.19–4.20)
+//!
+//! ```text
+//! e  = Rᵀ (p − p_d(γ)) + ε                      (offset point, ε₁ ≠ 0; thesis 4.5 + ε)
+//! ė  = −sk(ω) e + Δ u − Rᵀ p_d'(γ) γ̇,           Δ = [[1, −ε₂], [0, ε₁]]
+//! u  = Δ⁻¹ ( Rᵀ p_d'(γ) v_d − K_e e )            (4.19)
+//! γ̈ = v̇_d + eᵀ Rᵀ p_d'(γ) − k_γ z                (4.20 + v̇_d)
+//! V  = ½ eᵀe + ½ z²,    V̇ = −eᵀ K_e e − k_γ z²   (exact, unsaturated)
+//! ```
+//!
+//! So `e → 0`: the offset point converges to the path, the vehicle stays at `|ε|`
+//! from `p_d(γ)` and `γ̇ → v_d`. With the thesis's `ε = (−0.5, 0)` the point lies
+//! behind the axle and the unicycle settles **driving in reverse**; `ε₁ > 0` drives
+//! forward. `Δ⁻¹ = [[1, ε₂/ε₁], [0, 1/ε₁]]` is precomputed.
+//!
+//! # Quadrotor law (MATH.md §4; thesis 4.23–4.42 as corrected by §7)
+//!
+//! ```text
+//! ṗ = R v,   Ṙ = R sk(ω),   v̇ = −sk(ω) v + g Rᵀe3 − (T/m) e3
+//! e   = Rᵀ (p − p_d(γ))                                  (4.23)
+//! t₁  = Rᵀ p_d'(γ),   t₂ = Rᵀ p_d''(γ)
+//! r₁  = v − t₁ v_d + k_e e                               (4.30)
+//! Φ   = r₁ − δ                                           (4.34)
+//! h₀  = g Rᵀe3 − t₂ v_d² − t₁ v̇_d + k_e (v − t₁ v_d)     (4.38 with gravity, v_d², v̇_d)
+//! c   = t₂ v_d + k_e t₁
+//! B   = [ −e3/m | sk(δ) ]  (3×4, full row rank ⇔ δ₃ ≠ 0) (4.37)
+//! b   = −h₀ − e − k_Φ Φ
+//! ζ   = (T, ω₁, ω₂, ω₃) = B⁺ b + (I₄ − B⁺B) n,   B⁺ = Bᵀ(BBᵀ)⁻¹     (4.38)
+//! n   = (0, 0, 0, ω₃*),  ω₃* = (−k_ψ wrap(ψ − ψ_d) cos θ − sin φ ω₂⁰) / cos φ
+//! γ̈  = v̇_d + eᵀ t₁ + Φᵀ c − k_γ z                      (4.42 corrected)
+//! V   = ½|e|² + ½|Φ|² + ½z²,   V̇ = −k_e|e|² − k_Φ|Φ|² − k_γ z² + eᵀδ   (exact, unsaturated)
+//! ```
+//!
+//! `ω₂⁰` is the second rate of `B⁺b`; `wrap` maps to (−π, π]. Because `Φ̇ = sk(Φ)ω +
+//! Bζ + h₀ − c z` and `Φᵀ sk(Φ) ω = 0`, `B ζ = b` cancels everything but the `eᵀδ`
+//! term: the state converges to a ball, and on a circle flown at constant speed the
+//! position error settles at `|e| = |δ| / (k_e + 1/k_Φ)` (0.5/15 = 0.0333 m with the
+//! thesis gains). For `δ ∥ e3` the null space of `B` is `ω₃` and the yaw obeys
+//! `ψ̇ = (sin φ ω₂ + cos φ ω₃)/cos θ = −k_ψ wrap(ψ − ψ_d)` exactly; for other `δ` the
+//! null space is `(0, δ)` and the yaw term is only approximate (`B ζ = b` stays exact).
+//!
+//! **Choosing δ.** `δ` must have `δ₃ ≠ 0` (validation rejects `δ₃ = 0`), and should
+//! point mostly along `z_B`, like the thesis's `(0, 0, 0.5)`: a small `δ₃` makes
+//! `BBᵀ` ill-conditioned (`det BBᵀ = |δ|² δ₃² / m²`) and the commanded rates huge.
+//! `|δ|` sets the size of the residual ball.
+//!
+//! **Cost and singularities.** `B⁺` and the projector are computed once at
+//! construction (in closed form: the null space of `B` is spanned by `(0, δ)`). Roll
+//! and pitch enter only through `R`'s last row (`sin θ = −R₃₁`, `cos θ sin φ = R₃₂`,
+//! `cos θ cos φ = R₃₃`), so `ω₃* = (−k_ψ wrap(ψ − ψ_d)(R₃₂² + R₃₃²) − R₃₂ ω₂⁰)/R₃₃`
+//! needs no trigonometry; `ψ = atan2(R₂₁, R₁₁)` is the one `atan2`. When
+//! `|R₃₃| = |cos φ cos θ| <` [`YAW_SINGULARITY`] (body z axis horizontal) the yaw
+//! term is dropped (`n = 0`): the output stays finite and `B ζ = b` still holds.
+//!
+//! # Timing (SCENARIOS.md `timing`)
+//!
+//! In [`Timing::PathFollowing`] the laws return the `γ̈` above and the caller
+//! integrates the target exactly (`γ ← γ + dt γ̇ + ½dt² γ̈`, `γ̇ ← γ̇ + dt γ̈`). In
+//! [`Timing::Tracking`] the caller keeps `γ = γ₀ + v_d t`; the laws return `γ̈ = 0`,
+//! report `z = γ̇ − v_d` as given, and `k_γ` is unused (it must then only be finite
+//! and non-negative; pass 0 when none is given).
+//!
+//! # Symbol table
+//!
+//! | code | maths |
+//! |---|---|
+//! | `gamma`, `gamma_dot`, `gamma_ddot` | `γ`, `γ̇`, `γ̈` |
+//! | [`SpeedAssignment`]`::{v_d, v_d_dot}` | `v_d`, `v̇_d` |
+//! | [`PathSample`]`::{p, dp, ddp}` | `p_d(γ)`, `p_d'(γ)`, `p_d''(γ)` |
+//! | [`UnicycleGains`]`::{ke, kgamma, epsilon}` | `diag K_e`, `k_γ`, `ε = (ε₁, ε₂)` |
+//! | [`QuadrotorGains`]`::{ke, kphi, kgamma, kpsi, delta, yaw}` | `k_e`, `k_Φ`, `k_γ`, `k_ψ`, `δ`, `ψ_d` |
+//! | `mass`, `gravity` | `m`, `g` |
+//! | `input` | `u = (v, ω)` (unicycle), `ζ = (T, ω₁, ω₂, ω₃)` (quadrotor) |
+//! | `e`, `phi`, `z`, `lyapunov` | `e`, `Φ`, `z`, `V` |
+//! | [`QuadrotorController::input_matrix`], [`pseudo_inverse`](QuadrotorController::pseudo_inverse), [`null_projector`](QuadrotorController::null_projector) | `B`, `B⁺`, `I₄ − B⁺B` |
+//!
+//! # Examples
+//!
+//! One step of the thesis's unicycle scenario (`unicycle_pf`, MATH.md §8): evaluate
+//! the law, saturate, integrate the vehicle with RK4 and the target exactly.
+//!
+//! ```
+//! use flock_control::{Path2, SpeedAssignment, Timing, UnicycleController, UnicycleGains};
+//! use flock_dynamics::{Unicycle, UnicycleLimits, UnicycleState, rk4_step};
+//! use nalgebra::Vector2;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let path = Path2::circle(Vector2::zeros(), 10.0, 10.0, 0.0)?; // r 10, ρ 10
+//! let gains = UnicycleGains { ke: [10.0, 10.0], kgamma: 10.0, epsilon: [-0.5, 0.0] };
+//! let controller = UnicycleController::new(gains, Timing::PathFollowing)?;
+//! let limits = UnicycleLimits::new(Some(2.0), Some(1.57))?;
+//!
+//! let (mut state, mut gamma, mut gamma_dot) = (UnicycleState::default(), 0.0, 0.0);
+//! let dt = 1e-3;
+//! let out = controller.control(&state, &path, gamma, gamma_dot, SpeedAssignment::constant(1.0));
+//! // e = Rᵀ(p − p_d(0)) + ε = (0, −10) + (−0.5, 0); V = ½|e|² + ½z², z = −1.
+//! assert!((out.e - Vector2::new(-0.5, -10.0)).norm() < 1e-12);
+//! assert!((out.lyapunov - 0.5 * (0.25 + 100.0 + 1.0)).abs() < 1e-12);
+//!
+//! let input = limits.saturate(out.input);
+//! state = rk4_step(&Unicycle, &state, &input, dt);
+//! gamma += dt * gamma_dot + 0.5 * dt * dt * out.gamma_ddot;
+//! gamma_dot += dt * out.gamma_ddot;
+//! assert!(input.v.abs() <= 2.0 && input.omega.abs() <= 1.57);
+//! # let _ = (state, gamma);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! One step of the thesis's quadrotor scenario (`quad_pf`): level and at rest at the
+//! origin, circle r 10, ρ 10 at 5 m altitude (`z = −5`, NED).
+//!
+//! ```
+//! use flock_control::{Path3, QuadrotorController, QuadrotorGains, SpeedAssignment, Timing};
+//! use flock_dynamics::{Quadrotor, QuadrotorLimits, QuadrotorState, rk4_step};
+//! use nalgebra::Vector3;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let (mass, gravity) = (0.65, 9.81);
+//! let path = Path3::circle(Vector3::new(0.0, 0.0, -5.0), 10.0, 10.0, 0.0)?;
+//! let gains = QuadrotorGains {
+//!     ke: 5.0,
+//!     kphi: 0.1,
+//!     kgamma: 10.0,
+//!     kpsi: 5.0,
+//!     delta: Vector3::new(0.0, 0.0, 0.5),
+//!     yaw: 0.0,
+//! };
+//! let controller = QuadrotorController::new(gains, mass, gravity, Timing::PathFollowing)?;
+//! let model = Quadrotor::new(mass, gravity)?;
+//! let limits = QuadrotorLimits::symmetric(20.0, 1.57)?; // 0 ≤ T ≤ 20 N, |ω_i| ≤ 1.57
+//!
+//! let mut state = QuadrotorState::at_rest(Vector3::zeros(), 0.0);
+//! let (mut gamma, mut gamma_dot, dt) = (0.0, 0.0, 1e-3);
+//! let out = controller.control(&state, &path, gamma, gamma_dot, SpeedAssignment::constant(1.0));
+//! // Level and at rest: e = p − p_d(0) = (0, −10, 5), t₁ = p_d'(0) = (1, 0, 0),
+//! // Φ = v − t₁ v_d + k_e e − δ = (−1, −50, 24.5).
+//! assert!((out.e - Vector3::new(0.0, -10.0, 5.0)).norm() < 1e-12);
+//! assert!((out.phi - Vector3::new(-1.0, -50.0, 24.5)).norm() < 1e-12);
+//!
+//! let input = limits.saturate(out.input);
+//! state = rk4_step(&model, &state, &input, dt);
+//! gamma += dt * gamma_dot + 0.5 * dt * dt * out.gamma_ddot;
+//! gamma_dot += dt * out.gamma_ddot;
+//! assert!((0.0..=20.0).contains(&input.thrust));
+//! # let _ = (state, gamma);
+//! # Ok(())
+//! # }
+//! ```
 
 mod error;
 mod path;

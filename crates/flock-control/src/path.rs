@@ -290,7 +290,7 @@ impl Path for Helix {
 
 /// Implements construction and [`Path`] of the planar kinds for one point type.
 macro_rules! planar_kinds {
-    ($V:ty, $dim:literal, |$x:ident, $y:ident| $embed:expr) => {
+    ($V:ty, $dim:literal, $embed:ident) => {
         impl Circle<$V> {
             #[doc = concat!("Validates and builds a circle in ", $dim, ": `radius` and `scale` positive and finite, `center` and `phase` finite.")]
             pub fn new(center: $V, radius: f64, scale: f64, phase: f64) -> Result<Self, ControlError> {
@@ -304,9 +304,8 @@ macro_rules! planar_kinds {
 
             #[inline]
             fn sample(&self, gamma: f64) -> PathSample<$V> {
-                let embed = |[$x, $y]: [f64; 2]| -> $V { $embed };
                 let [p, dp, ddp] = self.planar(gamma);
-                PathSample { p: self.center + embed(p), dp: embed(dp), ddp: embed(ddp) }
+                PathSample { p: self.center + $embed(p), dp: $embed(dp), ddp: $embed(ddp) }
             }
         }
 
@@ -323,9 +322,8 @@ macro_rules! planar_kinds {
 
             #[inline]
             fn sample(&self, gamma: f64) -> PathSample<$V> {
-                let embed = |[$x, $y]: [f64; 2]| -> $V { $embed };
                 let [p, dp, ddp] = self.planar(gamma);
-                PathSample { p: self.center + embed(p), dp: embed(dp), ddp: embed(ddp) }
+                PathSample { p: self.center + $embed(p), dp: $embed(dp), ddp: $embed(ddp) }
             }
         }
 
@@ -356,10 +354,23 @@ macro_rules! planar_kinds {
     };
 }
 
-planar_kinds!(Vector2<f64>, "2-D", |x, y| Vector2::new(x, y));
-planar_kinds!(Vector3<f64>, "3-D (in the plane z = center[2])", |x, y| {
+#[inline]
+fn embed2([x, y]: [f64; 2]) -> Vector2<f64> {
+    Vector2::new(x, y)
+}
+
+/// The planar kinds lie in the horizontal plane through their centre.
+#[inline]
+fn embed3([x, y]: [f64; 2]) -> Vector3<f64> {
     Vector3::new(x, y, 0.0)
-});
+}
+
+planar_kinds!(Vector2<f64>, "2-D", embed2);
+planar_kinds!(
+    Vector3<f64>,
+    "3-D (in the horizontal plane through the centre)",
+    embed3
+);
 
 /// A planar path for unicycles (SCENARIOS.md path kinds `circle`, `line`, `lemniscate`).
 #[derive(Debug, Clone, Copy, PartialEq)]
