@@ -1,2 +1,163 @@
-//! The `flock` command-line tool.
-fn main() {}
+//! The `flock` command: runs, checks and inspects scenarios of cooperative
+//! path following (scenario and result formats: SCENARIOS.md of the shared
+//! spec).
+//!
+//! ```text
+//! flock run <scenario.toml | builtin> [--out DIR] [--no-plots] [--no-trajectory] [--threads N]
+//! flock check <scenario.toml | builtin>
+//! flock list
+//! flock graph <scenario.toml | builtin>
+//! ```
+//!
+//! * `run` simulates a scenario and writes `<DIR>/<name>/` (default DIR
+//!   `results`): `trajectory.csv`, `summary.json` and the SVG figures, then
+//!   prints a short report (final position errors, γ̇ range, γ spread,
+//!   consensus time, λ₂, wall time, throughput). A progress bar appears on
+//!   stderr when stderr is a terminal and the run lasts longer than a second.
+//!   A scenario that does not validate writes nothing.
+//! * `check` validates a scenario and prints
+//!   `ok: <name> (<vehicle>, <n> agents, <steps> steps)`.
+//! * `list` prints the built-in scenarios (the thesis simulations and the
+//!   agreement examples).
+//! * `graph` describes the formation graph: links, symmetry, components,
+//!   spanning-tree roots, the weights, the Laplacian `L_W`, `λ₂(L_W)` and the
+//!   agents whose loss would disconnect the formation.
+//!
+//! A scenario argument is a file path, or a built-in name when no such file
+//! exists and it has no `.toml` extension. Errors are one line on stderr,
+//! `error: <message>`, naming the file, key, line:column and reason; the exit
+//! status is 1 for errors and 2 for usage errors.
+
+// A command-line tool reports on stdout and stderr by design.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+mod error;
+mod format;
+mod graph;
+mod progress;
+mod run;
+
+use clap::{Parser, Subcommand};
+use error::CliError;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Cooperative path following of drone flocks: run, check and inspect scenarios.
+#[derive(Debug, Parser)]
+#[command(name = "flock", version, arg_required_else_help = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate a scenario and write its result folder <OUT>/<name>/.
+    ///
+    /// Writes trajectory.csv, summary.json and the SVG figures, then prints a
+    /// short report. A scenario that fails validation writes nothing; a run
+    /// that fails midway keeps the rows written so far and records
+    /// "status": "failed" in summary.json.
+    Run {
+        /// A scenario file, or the name of a built-in scenario (see `flock list`).
+        scenario: String,
+        /// Folder that receives the result folder <name>/.
+        #[arg(long, value_name = "DIR", default_value = "results")]
+        out: PathBuf,
+        /// Do not write the SVG figures.
+        #[arg(long)]
+        no_plots: bool,
+        /// Do not write trajectory.csv.
+        #[arg(long)]
+        no_trajectory: bool,
+        /// Worker threads (at least 1); results are identical for any number.
+        #[arg(long, value_name = "N", default_value = "1", value_parser = parse_threads)]
+        threads: usize,
+    },
+    /// Validate a scenario without running it.
+    Check {
+        /// A scenario file, or the name of a built-in scenario.
+        scenario: String,
+    },
+    /// List the built-in scenarios.
+    List,
+    /// Describe the formation graph of a scenario: connectivity, weights,
+    /// Laplacian, λ₂ and the agents whose loss would split the formation.
+    Graph {
+        /// A scenario file, or the name of a built-in scenario.
+        scenario: String,
+    },
+}
+
+/// `--threads`: a whole number ≥ 1.
+fn parse_threads(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("{text:?} is not a whole number of threads")),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let mut stdout = std::io::stdout().lock();
+    let result = match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            no_plots,
+            no_trajectory,
+            threads,
+        } => run::run(
+            &mut stdout,
+            &scenario,
+            &run::Options {
+                out,
+                plots: !no_plots,
+                trajectory: !no_trajectory,
+                threads,
+            },
+        ),
+        Command::Check { scenario } => check(&mut stdout, &scenario),
+        Command::List => list(&mut stdout),
+        Command::Graph { scenario } => graph::graph(&mut stdout, &scenario),
+    };
+    let result = result.and_then(|()| stdout.flush().map_err(CliError::from));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        // A reader that went away (`flock list | head -1`) is not an error.
+        Err(CliError::Stdout(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `flock check`.
+fn check(out: &mut dyn Write, arg: &str) -> Result<(), CliError> {
+    let scenario = flock_sim::load(arg)?;
+    writeln!(
+        out,
+        "ok: {} ({}, {} agents, {} steps)",
+        scenario.name,
+        scenario.fleet.kind().name(),
+        scenario.agents(),
+        scenario.steps
+    )?;
+    Ok(())
+}
+
+/// `flock list`.
+fn list(out: &mut dyn Write) -> Result<(), CliError> {
+    let width = flock_sim::BUILTINS
+        .iter()
+        .map(|b| b.name.len())
+        .max()
+        .unwrap_or(0);
+    for builtin in flock_sim::BUILTINS {
+        writeln!(out, "{:width$}  {}", builtin.name, builtin.summary)?;
+    }
+    Ok(())
+}

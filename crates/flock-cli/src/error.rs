@@ -1,0 +1,39 @@
+//! Everything a `flock` command can fail with; each message is one line.
+
+use flock_plot::PlotError;
+use flock_sim::{ScenarioError, SimError};
+use std::path::PathBuf;
+
+/// Why a command failed.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum CliError {
+    /// The scenario cannot be read, parsed or accepted (the message names
+    /// file, key, line:column and reason).
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The run could not start, or its results could not be written.
+    #[error("{0}")]
+    Sim(#[from] SimError),
+    /// The run stopped midway; `summary.json` in `dir` records the failure.
+    #[error(
+        "the run failed: {source}; the rows so far and summary.json (\"status\": \"failed\") are in {}",
+        dir.display()
+    )]
+    RunFailed {
+        /// The result folder.
+        dir: PathBuf,
+        /// Why it stopped.
+        source: SimError,
+    },
+    /// The figures could not be written.
+    #[error("cannot write the figures in {}: {source}", dir.display())]
+    Figures {
+        /// The result folder.
+        dir: PathBuf,
+        /// Why.
+        source: PlotError,
+    },
+    /// The report could not be written to stdout.
+    #[error("cannot write to stdout: {0}")]
+    Stdout(#[from] std::io::Error),
+}
