@@ -1,19 +1,72 @@
 //! Project automation: `cargo xtask reproduce` regenerates the reference results, `cargo xtask bench` runs the benchmarks.
 #![allow(clippy::print_stdout, clippy::print_stderr)] // a command-line tool talks to its user
 
+mod compare;
+mod reproduce;
+
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 const USAGE: &str = "usage: cargo xtask <command>
 
 commands:
-  reproduce [--check]   regenerate docs/reproduction/ (with --check: compare instead of writing)
-  help                  this message";
+  reproduce           regenerate docs/reproduction/ from the built-in scenarios
+  reproduce --check   regenerate into a temporary folder and compare with docs/reproduction/
+  help                this message";
+
+/// The workspace root (the xtask lives one level below it).
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
+
+fn reproduce(args: &[String]) -> Result<(), String> {
+    let committed = root().join("docs").join("reproduction");
+    match args {
+        [] => {
+            // Regenerate from scratch so that files no longer produced disappear.
+            if committed.exists() {
+                std::fs::remove_dir_all(&committed)
+                    .map_err(|e| format!("{}: {e}", committed.display()))?;
+            }
+            reproduce::reproduce(&committed)?;
+            println!("wrote {}", committed.display());
+            Ok(())
+        }
+        [flag] if flag == "--check" => {
+            let tmp = std::env::temp_dir().join(format!("flock-reproduce-{}", std::process::id()));
+            if tmp.exists() {
+                std::fs::remove_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+            }
+            let result =
+                reproduce::reproduce(&tmp).and_then(|()| compare::compare_trees(&committed, &tmp));
+            let _ = std::fs::remove_dir_all(&tmp);
+            let problems = result?;
+            if problems.is_empty() {
+                println!(
+                    "docs/reproduction/ is up to date (numbers agree to {:e} relative)",
+                    compare::TOLERANCE
+                );
+                Ok(())
+            } else {
+                Err(format!(
+                    "docs/reproduction/ is out of date:\n  {}\nrun `cargo xtask reproduce` to update it",
+                    problems.join("\n  ")
+                ))
+            }
+        }
+        _ => Err(format!(
+            "reproduce: unexpected arguments {args:?}\n\n{USAGE}"
+        )),
+    }
+}
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
-        Some("reproduce") => Err("reproduce: not implemented yet".to_owned()),
-        Some("help") | Some("--help") | Some("-h") | None => {
+        Some("reproduce") => reproduce(&args[1..]),
+        Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())
         }
