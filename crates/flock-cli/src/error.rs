@@ -11,9 +11,17 @@ pub(crate) enum CliError {
     /// file, key, line:column and reason).
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// The run could not start, or its results could not be written.
+    /// The run could not start.
     #[error("{0}")]
     Sim(#[from] SimError),
+    /// The result folder or one of its files could not be written.
+    #[error("cannot write the results: {path}: {message}")]
+    Output {
+        /// The folder or file.
+        path: String,
+        /// Why.
+        message: String,
+    },
     /// The run stopped midway; `summary.json` in `dir` records the failure.
     #[error(
         "the run failed: {source}; the rows so far and summary.json (\"status\": \"failed\") are in {}",

@@ -57,10 +57,7 @@ pub(crate) fn run(out: &mut dyn Write, arg: &str, options: &Options) -> Result<(
             return Err(CliError::RunFailed { dir, source });
         }
         Err(SimError::Output { path, message }) => {
-            return Err(CliError::Sim(SimError::Output {
-                path,
-                message: format!("cannot write the results: {message}"),
-            }));
+            return Err(CliError::Output { path, message });
         }
         Err(e) => return Err(e.into()),
     };
