@@ -11,28 +11,48 @@ use flock_graph::GraphError;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Invalid {
     /// A number that must be positive and finite.
-    #[error("must be positive and finite, got {value}")]
+    #[error("must be positive and finite, got {}", num(*value))]
     NotPositive {
         /// The value given.
         value: f64,
     },
     /// A number that must be finite.
-    #[error("must be finite, got {value}")]
+    #[error("must be finite, got {}", num(*value))]
     NotFinite {
         /// The value given.
         value: f64,
     },
+    /// A number that must be non-negative and finite.
+    #[error("must be non-negative and finite, got {}", num(*value))]
+    Negative {
+        /// The value given.
+        value: f64,
+    },
     /// A vector of the wrong length.
-    #[error("must have {expected} entries, got {got}")]
+    #[error("{}", wrong_length(*got, expected))]
     WrongLength {
-        /// What was expected, in words (`"2"`, `"3 or 4"`).
+        /// What was expected, in words (`"2"`, `"3 or 4 ([x, y, z] or [x, y, z, yaw])"`).
         expected: &'static str,
         /// Entries given.
         got: usize,
     },
+    /// An array where a single number is expected.
+    #[error("must be a single number, not an array ({} given)", entries(*got))]
+    NotScalar {
+        /// Entries given.
+        got: usize,
+    },
     /// A duration or interval that is not a whole number of steps.
-    #[error("{value} s is not a whole multiple of dt = {dt} s")]
+    #[error("{} s is not a whole multiple of dt = {} s", num(*value), num(*dt))]
     NotMultipleOfDt {
+        /// The value given.
+        value: f64,
+        /// The step.
+        dt: f64,
+    },
+    /// A duration or interval of more steps than a run can count.
+    #[error("{} s is more than 10^15 steps of dt = {} s", num(*value), num(*dt))]
+    TooManySteps {
         /// The value given.
         value: f64,
         /// The step.
@@ -60,6 +80,17 @@ pub enum Invalid {
         kind: &'static str,
         /// The vehicle.
         vehicle: &'static str,
+    },
+    /// An undirected edge given twice (in either orientation).
+    #[error(
+        "edge [{}, {}] repeats the earlier edge [{}, {}]: edges are undirected, give each pair once",
+        edge[0], edge[1], earlier[0], earlier[1]
+    )]
+    RepeatedEdge {
+        /// The edge as written the second time.
+        edge: [usize; 2],
+        /// The edge as written the first time.
+        earlier: [usize; 2],
     },
     /// A `[formation]` in tracking timing.
     #[error("a [formation] table has no effect in timing = \"tracking\" and is an error there")]
@@ -91,8 +122,34 @@ pub enum Invalid {
     Dynamics(#[from] DynamicsError),
 }
 
+/// A number as a user would write it: `0.01`, `-1`, `NaN`, and `1e308`
+/// rather than 309 digits.
+fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-5..1e16).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+fn entries(n: usize) -> String {
+    if n == 1 {
+        "1 entry".to_owned()
+    } else {
+        format!("{n} entries")
+    }
+}
+
+fn wrong_length(got: usize, expected: &str) -> String {
+    format!("has {}, expected {expected}", entries(got))
+}
+
 fn at(location: &Option<Location>) -> String {
     location.map(|l| format!(":{l}")).unwrap_or_default()
+}
+
+fn key_prefix(key: &Option<String>) -> String {
+    key.as_ref().map(|k| format!("{k}: ")).unwrap_or_default()
 }
 
 /// A scenario that cannot be read, parsed or accepted. Every message names
@@ -109,12 +166,17 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     /// Not valid TOML, or not the scenario schema (unknown or missing key,
-    /// wrong type); the message is the TOML parser's.
-    #[error("{file}{}: {message}", at(.location))]
+    /// wrong type); the message is the TOML parser's, in the words of a
+    /// scenario file.
+    #[error("{file}{}: {}{message}", at(.location), key_prefix(.key))]
     Parse {
         /// The file.
         file: String,
-        /// Line and column.
+        /// The key, e.g. `agents[2].start` (agent tables counted from 1), when
+        /// the error is about one (not for TOML syntax errors).
+        key: Option<String>,
+        /// Line and column (for a missing key, of the table it is missing
+        /// from; none when that is the whole file).
         location: Option<Location>,
         /// What the parser says.
         message: String,
@@ -140,10 +202,20 @@ pub enum ScenarioError {
 }
 
 impl ScenarioError {
-    /// The key of an [`ScenarioError::Invalid`] error.
+    /// The key of an [`ScenarioError::Invalid`] error, or of a
+    /// [`ScenarioError::Parse`] error about one key.
     pub fn key(&self) -> Option<&str> {
         match self {
             Self::Invalid { key, .. } => Some(key),
+            Self::Parse { key, .. } => key.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// The line and column of the value (or table) the error is about.
+    pub fn location(&self) -> Option<Location> {
+        match self {
+            Self::Invalid { location, .. } | Self::Parse { location, .. } => *location,
             _ => None,
         }
     }

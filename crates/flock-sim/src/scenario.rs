@@ -2,15 +2,18 @@
 
 use crate::error::{Invalid, ScenarioError, SimError};
 use crate::file::{
-    self, AgentTable, ControllerTable, KeyStep, Numbers, PathTable, ScenarioFile, TimingKind,
-    VehicleKind, WeightsKind,
+    self, AgentTable, ControllerTable, FormationTable, KeyStep, Numbers, PathTable, ScenarioFile,
+    TimingKind, VehicleKind, WeightsKind,
 };
+use KeyStep::{At, Index, Key};
 use flock_control::{
     ControlError, Path2, Path3, QuadrotorController, QuadrotorGains, Timing, UnicycleController,
     UnicycleGains,
 };
-use flock_dynamics::{Quadrotor, QuadrotorLimits, QuadrotorState, UnicycleLimits, UnicycleState};
-use flock_graph::{Graph, GraphSpec, Weighting};
+use flock_dynamics::{
+    DynamicsError, Quadrotor, QuadrotorLimits, QuadrotorState, UnicycleLimits, UnicycleState,
+};
+use flock_graph::{Graph, GraphError, Topology, Weighting};
 use nalgebra::{Vector2, Vector3};
 use std::path::Path;
 
@@ -134,7 +137,11 @@ fn whole_steps(value: f64, dt: f64) -> Result<usize, Invalid> {
         return Err(Invalid::NotPositive { value });
     }
     let n = (value / dt).round();
-    if n < 1.0 || (n * dt - value).abs() > 1e-9 * value || n > 1e15 {
+    // NaN (from an infinite dt ratio) is caught here too.
+    if n.is_nan() || n > 1e15 {
+        return Err(Invalid::TooManySteps { value, dt });
+    }
+    if n < 1.0 || (n * dt - value).abs() > 1e-9 * value {
         return Err(Invalid::NotMultipleOfDt { value, dt });
     }
     Ok(n as usize)
@@ -306,14 +313,12 @@ impl Scenario {
                 limits,
                 agents,
             } => {
-                UnicycleController::new(*gains, self.timing).map_err(|e| SimError::Invalid {
-                    key: control_key("controller", &e),
-                    reason: e.into(),
+                UnicycleController::new(*gains, self.timing).map_err(|e| {
+                    sim_error(control_fail(vec![KeyStep::Key("controller")], e, &[]))
                 })?;
-                limits.validate().map_err(|e| SimError::Invalid {
-                    key: "limits".into(),
-                    reason: e.into(),
-                })?;
+                limits
+                    .validate()
+                    .map_err(|e| sim_error(dynamics_fail(e, false)))?;
                 for (i, a) in agents.iter().enumerate() {
                     if !a.start.is_finite() {
                         return fail(
@@ -333,14 +338,12 @@ impl Scenario {
                 agents,
             } => {
                 QuadrotorController::new(*gains, model.mass(), model.gravity(), self.timing)
-                    .map_err(|e| SimError::Invalid {
-                        key: control_key("controller", &e),
-                        reason: e.into(),
+                    .map_err(|e| {
+                        sim_error(control_fail(vec![KeyStep::Key("controller")], e, &[]))
                     })?;
-                limits.validate().map_err(|e| SimError::Invalid {
-                    key: "limits".into(),
-                    reason: e.into(),
-                })?;
+                limits
+                    .validate()
+                    .map_err(|e| sim_error(dynamics_fail(e, false)))?;
                 for (i, a) in agents.iter().enumerate() {
                     if !a.start.is_finite() {
                         return fail(
@@ -375,22 +378,29 @@ impl Scenario {
     /// # Errors
     /// [`ScenarioError`] naming the file, the key and the reason.
     pub fn from_toml(source: &str, file: &str) -> Result<Self, ScenarioError> {
-        let parsed: ScenarioFile = toml::from_str(source).map_err(|e| ScenarioError::Parse {
-            file: file.to_owned(),
-            location: e.span().map(|s| file::location_of(source, s.start)),
-            message: e.message().trim_end().to_owned(),
+        // The file is parsed once; it is parsed again with spans (for the key,
+        // line and column of the message) only when something is wrong.
+        let parsed: ScenarioFile = toml::from_str(source).map_err(|e| {
+            let problem = file::parse_problem(source, e.span(), e.message());
+            ScenarioError::Parse {
+                file: file.to_owned(),
+                key: problem.key,
+                location: problem.location,
+                message: problem.message,
+            }
         })?;
         Self::from_parsed(&parsed).map_err(|(path, reason)| ScenarioError::Invalid {
             file: file.to_owned(),
-            key: key_string(&path),
+            key: file::key_string(&path),
             location: file::locate(source, &path),
             reason,
         })
     }
 
-    /// Validates a parsed file. The error carries the key path of the offending value.
-    pub(crate) fn from_parsed(f: &ScenarioFile) -> Result<Self, (Vec<KeyStep>, Invalid)> {
-        use KeyStep::{Index, Key};
+    /// Validates a parsed file. The error carries the key path of the
+    /// offending value. Linear in the number of agents (graph sources:
+    /// `O(E log E)` in the number of links).
+    pub(crate) fn from_parsed(f: &ScenarioFile) -> Result<Self, Fail> {
         let top = |k: &'static str| vec![Key(k)];
         if !valid_name(&f.name) {
             return Err((
@@ -412,333 +422,15 @@ impl Scenario {
         if f.agents.is_empty() {
             return Err((top("agents"), Invalid::NoAgents));
         }
-        let n = f.agents.len();
-        let vehicle = f.vehicle.name();
-
+        foreign_keys(f)?;
         let formation = match &f.formation {
             None => None,
-            Some(table) => {
-                if timing == Timing::Tracking && f.vehicle != VehicleKind::Integrator {
-                    return Err((top("formation"), Invalid::FormationInTracking));
-                }
-                let gain = positive(table.gain.unwrap_or(1.0))
-                    .map_err(|r| (vec![Key("formation"), Key("gain")], r))?;
-                let weighting = match table.weights.unwrap_or(WeightsKind::Degree) {
-                    WeightsKind::Degree => Weighting::Degree,
-                    WeightsKind::Unit => Weighting::Unit,
-                };
-                let spec = GraphSpec {
-                    graph: table.graph.clone(),
-                    edges: table.edges.clone(),
-                    arcs: table.arcs.clone(),
-                    adjacency: table.adjacency.clone(),
-                };
-                let source_key = if table.graph.is_some() {
-                    "graph"
-                } else if table.edges.is_some() {
-                    "edges"
-                } else if table.arcs.is_some() {
-                    "arcs"
-                } else {
-                    "adjacency"
-                };
-                let graph = spec.build(n).map_err(|e| {
-                    let path = match e {
-                        flock_graph::GraphError::NoSource => top("formation"),
-                        flock_graph::GraphError::MultipleSources { .. } => top("formation"),
-                        _ => vec![Key("formation"), Key(source_key)],
-                    };
-                    (path, Invalid::Graph(e))
-                })?;
-                Some(Formation {
-                    graph,
-                    weighting,
-                    gain,
-                })
-            }
+            Some(table) => Some(formation(table, f.agents.len(), timing, f.vehicle)?),
         };
-
-        let empty = ControllerTable::default();
-        let controller = f.controller.as_ref();
-        let ctl = controller.unwrap_or(&empty);
-        let limits = f.limits.clone().unwrap_or_default();
-        let params = f.vehicle_params.clone().unwrap_or_default();
-        let ctl_key = |k: &'static str| vec![Key("controller"), Key(k)];
-        let not_for = |path: Vec<KeyStep>| (path, Invalid::NotForVehicle { vehicle });
-
-        // Keys that belong to another vehicle are errors, not silently ignored.
-        let foreign: &[(&'static str, bool, &'static str)] = &[
-            ("kphi", ctl.kphi.is_some(), "controller"),
-            ("kpsi", ctl.kpsi.is_some(), "controller"),
-            ("delta", ctl.delta.is_some(), "controller"),
-            ("yaw", ctl.yaw.is_some(), "controller"),
-            ("epsilon", ctl.epsilon.is_some(), "controller"),
-            ("speed", limits.speed.is_some(), "limits"),
-            ("turn_rate", limits.turn_rate.is_some(), "limits"),
-            ("thrust", limits.thrust.is_some(), "limits"),
-            ("rates", limits.rates.is_some(), "limits"),
-            ("mass", params.mass.is_some(), "vehicle_params"),
-            ("gravity", params.gravity.is_some(), "vehicle_params"),
-        ];
-        let allowed: &[&str] = match f.vehicle {
-            VehicleKind::Integrator => &[],
-            VehicleKind::Unicycle => &["epsilon", "speed", "turn_rate"],
-            VehicleKind::Quadrotor => &[
-                "kphi", "kpsi", "delta", "yaw", "thrust", "rates", "mass", "gravity",
-            ],
-        };
-        for &(key, set, table) in foreign {
-            if set && !allowed.contains(&key) {
-                return Err(not_for(vec![Key(table), Key(key)]));
-            }
-        }
-        if f.vehicle == VehicleKind::Integrator && (ctl.ke.is_some() || ctl.kgamma.is_some()) {
-            let key = if ctl.ke.is_some() { "ke" } else { "kgamma" };
-            return Err(not_for(ctl_key(key)));
-        }
-
-        let agent_key = |i: usize, k: &'static str| vec![Key("agents"), Index(i), Key(k)];
-        let gamma0 = |i: usize, a: &AgentTable| -> Result<f64, (Vec<KeyStep>, Invalid)> {
-            finite(a.gamma0.unwrap_or(0.0)).map_err(|r| (agent_key(i, "gamma0"), r))
-        };
-        let finite_all =
-            |values: &[f64], path: Vec<KeyStep>| -> Result<(), (Vec<KeyStep>, Invalid)> {
-                for (j, v) in values.iter().enumerate() {
-                    if let Err(r) = finite(*v) {
-                        let mut p = path.clone();
-                        p.push(Index(j));
-                        return Err((p, r));
-                    }
-                }
-                Ok(())
-            };
-        let kgamma = |required: bool| -> Result<f64, (Vec<KeyStep>, Invalid)> {
-            match (ctl.kgamma, timing) {
-                (Some(k), _) => Ok(k),
-                (None, Timing::Tracking) => Ok(0.0),
-                (None, Timing::PathFollowing) if required => Err((
-                    ctl_key("kgamma"),
-                    Invalid::Missing {
-                        context: "timing = \"path-following\"",
-                    },
-                )),
-                (None, Timing::PathFollowing) => Ok(0.0),
-            }
-        };
-
         let fleet = match f.vehicle {
-            VehicleKind::Integrator => {
-                let mut x = Vec::with_capacity(n);
-                for (i, a) in f.agents.iter().enumerate() {
-                    if a.path.is_some() {
-                        return Err(not_for(agent_key(i, "path")));
-                    }
-                    if a.gamma0.is_some() {
-                        return Err(not_for(agent_key(i, "gamma0")));
-                    }
-                    if a.start.len() != 1 {
-                        return Err((
-                            agent_key(i, "start"),
-                            Invalid::WrongLength {
-                                expected: "1",
-                                got: a.start.len(),
-                            },
-                        ));
-                    }
-                    finite_all(&a.start, agent_key(i, "start"))?;
-                    x.push(a.start[0]);
-                }
-                Fleet::Integrator(x)
-            }
-            VehicleKind::Unicycle => {
-                let missing = |k| {
-                    (
-                        ctl_key(k),
-                        Invalid::Missing {
-                            context: "vehicle = \"unicycle\"",
-                        },
-                    )
-                };
-                if controller.is_none() {
-                    return Err((
-                        top("controller"),
-                        Invalid::Missing {
-                            context: "vehicle = \"unicycle\"",
-                        },
-                    ));
-                }
-                let ke = match &ctl.ke {
-                    None => return Err(missing("ke")),
-                    Some(Numbers::Scalar(k)) => [*k, *k],
-                    Some(Numbers::List(v)) if v.len() == 2 => [v[0], v[1]],
-                    Some(Numbers::List(v)) => {
-                        return Err((
-                            ctl_key("ke"),
-                            Invalid::WrongLength {
-                                expected: "1 or 2",
-                                got: v.len(),
-                            },
-                        ));
-                    }
-                };
-                let epsilon = match &ctl.epsilon {
-                    None => return Err(missing("epsilon")),
-                    Some(v) if v.len() == 2 => [v[0], v[1]],
-                    Some(v) => {
-                        return Err((
-                            ctl_key("epsilon"),
-                            Invalid::WrongLength {
-                                expected: "2",
-                                got: v.len(),
-                            },
-                        ));
-                    }
-                };
-                let gains = UnicycleGains {
-                    ke,
-                    kgamma: kgamma(true)?,
-                    epsilon,
-                };
-                UnicycleController::new(gains, timing)
-                    .map_err(|e| (control_path("controller", &e), e.into()))?;
-                let lim = UnicycleLimits::new(limits.speed, limits.turn_rate).map_err(|e| {
-                    let key = if limits.speed.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
-                        "speed"
-                    } else {
-                        "turn_rate"
-                    };
-                    (vec![Key("limits"), Key(key)], Invalid::Dynamics(e))
-                })?;
-                let mut agents = Vec::with_capacity(n);
-                for (i, a) in f.agents.iter().enumerate() {
-                    if a.start.len() != 3 {
-                        return Err((
-                            agent_key(i, "start"),
-                            Invalid::WrongLength {
-                                expected: "3",
-                                got: a.start.len(),
-                            },
-                        ));
-                    }
-                    finite_all(&a.start, agent_key(i, "start"))?;
-                    let start = UnicycleState {
-                        x: a.start[0],
-                        y: a.start[1],
-                        theta: a.start[2],
-                    };
-                    let path = path2(a.path.as_ref(), i)?;
-                    agents.push(Agent {
-                        start,
-                        gamma0: gamma0(i, a)?,
-                        path,
-                    });
-                }
-                Fleet::Unicycle {
-                    gains,
-                    limits: lim,
-                    agents,
-                }
-            }
-            VehicleKind::Quadrotor => {
-                let missing = |k| {
-                    (
-                        ctl_key(k),
-                        Invalid::Missing {
-                            context: "vehicle = \"quadrotor\"",
-                        },
-                    )
-                };
-                if controller.is_none() {
-                    return Err((
-                        top("controller"),
-                        Invalid::Missing {
-                            context: "vehicle = \"quadrotor\"",
-                        },
-                    ));
-                }
-                let ke = match &ctl.ke {
-                    None => return Err(missing("ke")),
-                    Some(Numbers::Scalar(k)) => *k,
-                    Some(Numbers::List(v)) => {
-                        return Err((
-                            ctl_key("ke"),
-                            Invalid::WrongLength {
-                                expected: "1 (a scalar)",
-                                got: v.len(),
-                            },
-                        ));
-                    }
-                };
-                let kphi = ctl.kphi.ok_or_else(|| missing("kphi"))?;
-                let kpsi = ctl.kpsi.ok_or_else(|| missing("kpsi"))?;
-                let delta = match &ctl.delta {
-                    None => return Err(missing("delta")),
-                    Some(v) if v.len() == 3 => Vector3::new(v[0], v[1], v[2]),
-                    Some(v) => {
-                        return Err((
-                            ctl_key("delta"),
-                            Invalid::WrongLength {
-                                expected: "3",
-                                got: v.len(),
-                            },
-                        ));
-                    }
-                };
-                let gains = QuadrotorGains {
-                    ke,
-                    kphi,
-                    kgamma: kgamma(true)?,
-                    kpsi,
-                    delta,
-                    yaw: ctl.yaw.unwrap_or(0.0),
-                };
-                let pkey = |k| vec![Key("vehicle_params"), Key(k)];
-                let mass = params
-                    .mass
-                    .ok_or((
-                        top("vehicle_params"),
-                        Invalid::Missing {
-                            context: "vehicle = \"quadrotor\" (mass)",
-                        },
-                    ))
-                    .and_then(|m| positive(m).map_err(|r| (pkey("mass"), r)))?;
-                let gravity = params.gravity.unwrap_or(DEFAULT_GRAVITY);
-                let model = Quadrotor::new(mass, gravity)
-                    .map_err(|e| (pkey("gravity"), Invalid::Dynamics(e)))?;
-                QuadrotorController::new(gains, mass, gravity, timing)
-                    .map_err(|e| (control_path("controller", &e), e.into()))?;
-                let lim = quadrotor_limits(&limits)?;
-                let mut agents = Vec::with_capacity(n);
-                for (i, a) in f.agents.iter().enumerate() {
-                    if a.start.len() != 3 && a.start.len() != 4 {
-                        return Err((
-                            agent_key(i, "start"),
-                            Invalid::WrongLength {
-                                expected: "3 or 4",
-                                got: a.start.len(),
-                            },
-                        ));
-                    }
-                    finite_all(&a.start, agent_key(i, "start"))?;
-                    let yaw = a.start.get(3).copied().unwrap_or(0.0);
-                    let start = QuadrotorState::at_rest(
-                        Vector3::new(a.start[0], a.start[1], a.start[2]),
-                        yaw,
-                    );
-                    let path = path3(a.path.as_ref(), i)?;
-                    agents.push(Agent {
-                        start,
-                        gamma0: gamma0(i, a)?,
-                        path,
-                    });
-                }
-                Fleet::Quadrotor {
-                    gains,
-                    model,
-                    limits: lim,
-                    agents,
-                }
-            }
+            VehicleKind::Integrator => integrators(&f.agents)?,
+            VehicleKind::Unicycle => unicycles(f, timing)?,
+            VehicleKind::Quadrotor => quadrotors(f, timing)?,
         };
         Ok(Self {
             name: f.name.clone(),
@@ -754,64 +446,200 @@ impl Scenario {
     }
 }
 
-fn quadrotor_limits(
-    limits: &file::LimitsTable,
-) -> Result<QuadrotorLimits, (Vec<KeyStep>, Invalid)> {
-    use KeyStep::Key;
-    let (thrust_min, thrust_max) = match &limits.thrust {
-        None => (0.0, None),
-        Some(v) if v.len() == 2 => (v[0], Some(v[1])),
-        Some(v) => {
-            return Err((
-                vec![Key("limits"), Key("thrust")],
-                Invalid::WrongLength {
-                    expected: "2",
-                    got: v.len(),
-                },
-            ));
-        }
-    };
-    let rates = match &limits.rates {
-        None => None,
-        Some(Numbers::Scalar(r)) => Some(Vector3::new(*r, *r, *r)),
-        Some(Numbers::List(v)) if v.len() == 3 => Some(Vector3::new(v[0], v[1], v[2])),
-        Some(Numbers::List(v)) => {
-            return Err((
-                vec![Key("limits"), Key("rates")],
-                Invalid::WrongLength {
-                    expected: "1 or 3",
-                    got: v.len(),
-                },
-            ));
-        }
-    };
-    QuadrotorLimits::new(thrust_min, thrust_max, rates).map_err(|e| {
-        let key = if matches!(e, flock_dynamics::DynamicsError::InvalidRateLimit { .. }) {
-            "rates"
-        } else {
-            "thrust"
-        };
-        (vec![Key("limits"), Key(key)], Invalid::Dynamics(e))
-    })
-}
+/// A rejected value: its key path in the file and why.
+pub(crate) type Fail = (Vec<KeyStep>, Invalid);
 
-/// The key of a control error inside `table` (`controller.ke[1]`, `agents[2].path.radius`).
-fn control_key(table: &str, e: &ControlError) -> String {
-    match e {
-        ControlError::NotPositive { key, .. }
-        | ControlError::Negative { key, .. }
-        | ControlError::NotFinite { key, .. } => {
-            format!("{table}.{key}")
-        }
-        ControlError::ZeroEpsilon => format!("{table}.epsilon[0]"),
-        ControlError::ZeroDelta3 => format!("{table}.delta[2]"),
-        ControlError::ZeroDirection => format!("{table}.direction"),
+fn sim_error((path, reason): Fail) -> SimError {
+    SimError::Invalid {
+        key: file::key_string(&path),
+        reason,
     }
 }
 
-/// The same as a key path (for line/column lookup): `controller` then the key
-/// name without its index suffix.
-fn control_path(table: &'static str, e: &ControlError) -> Vec<KeyStep> {
+fn agent_key(i: usize, k: &'static str) -> Vec<KeyStep> {
+    vec![Key("agents"), Index(i), Key(k)]
+}
+
+fn controller_key(k: &'static str) -> Vec<KeyStep> {
+    vec![Key("controller"), Key(k)]
+}
+
+/// Keys that belong to another vehicle are errors, not silently ignored.
+fn foreign_keys(f: &ScenarioFile) -> Result<(), Fail> {
+    let vehicle = f.vehicle.name();
+    let empty_ctl = ControllerTable::default();
+    let ctl = f.controller.as_ref().unwrap_or(&empty_ctl);
+    let empty_limits = file::LimitsTable::default();
+    let limits = f.limits.as_ref().unwrap_or(&empty_limits);
+    let empty_params = file::VehicleParamsTable::default();
+    let params = f.vehicle_params.as_ref().unwrap_or(&empty_params);
+    let keys: [(&'static str, &'static str, bool); 13] = [
+        ("controller", "ke", ctl.ke.is_some()),
+        ("controller", "kgamma", ctl.kgamma.is_some()),
+        ("controller", "epsilon", ctl.epsilon.is_some()),
+        ("controller", "kphi", ctl.kphi.is_some()),
+        ("controller", "kpsi", ctl.kpsi.is_some()),
+        ("controller", "delta", ctl.delta.is_some()),
+        ("controller", "yaw", ctl.yaw.is_some()),
+        ("limits", "speed", limits.speed.is_some()),
+        ("limits", "turn_rate", limits.turn_rate.is_some()),
+        ("limits", "thrust", limits.thrust.is_some()),
+        ("limits", "rates", limits.rates.is_some()),
+        ("vehicle_params", "mass", params.mass.is_some()),
+        ("vehicle_params", "gravity", params.gravity.is_some()),
+    ];
+    let allowed: &[&str] = match f.vehicle {
+        VehicleKind::Integrator => &[],
+        VehicleKind::Unicycle => &["ke", "kgamma", "epsilon", "speed", "turn_rate"],
+        VehicleKind::Quadrotor => &[
+            "ke", "kgamma", "kphi", "kpsi", "delta", "yaw", "thrust", "rates", "mass", "gravity",
+        ],
+    };
+    for (table, key, set) in keys {
+        if set && !allowed.contains(&key) {
+            return Err((
+                vec![Key(table), Key(key)],
+                Invalid::NotForVehicle { vehicle },
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `[formation]`: the gain, the weighting and the one graph source.
+fn formation(
+    table: &FormationTable,
+    n: usize,
+    timing: Timing,
+    vehicle: VehicleKind,
+) -> Result<Formation, Fail> {
+    let key = |k: &'static str| vec![Key("formation"), Key(k)];
+    if timing == Timing::Tracking && vehicle != VehicleKind::Integrator {
+        return Err((vec![Key("formation")], Invalid::FormationInTracking));
+    }
+    let gain = positive(table.gain.unwrap_or(1.0)).map_err(|r| (key("gain"), r))?;
+    let weighting = match table.weights.unwrap_or(WeightsKind::Degree) {
+        WeightsKind::Degree => Weighting::Degree,
+        WeightsKind::Unit => Weighting::Unit,
+    };
+    let given: Vec<&'static str> = [
+        ("graph", table.graph.is_some()),
+        ("edges", table.edges.is_some()),
+        ("arcs", table.arcs.is_some()),
+        ("adjacency", table.adjacency.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(name, set)| set.then_some(name))
+    .collect();
+    if let Some(second) = given.get(1) {
+        return Err((
+            key(second),
+            Invalid::Graph(GraphError::MultipleSources {
+                sources: given.join(", "),
+            }),
+        ));
+    }
+    let graph = if let Some(name) = &table.graph {
+        Topology::from_name(name)
+            .and_then(|t| Graph::topology(t, n))
+            .map_err(|e| (key("graph"), Invalid::Graph(e)))?
+    } else if let Some(edges) = &table.edges {
+        let pairs = zero_based(edges, "edges", n)?;
+        Graph::from_edges(n, &pairs).map_err(|e| pair_fail(edges, "edges", e))?
+    } else if let Some(arcs) = &table.arcs {
+        let pairs = zero_based(arcs, "arcs", n)?;
+        Graph::from_arcs(n, &pairs).map_err(|e| pair_fail(arcs, "arcs", e))?
+    } else if let Some(rows) = &table.adjacency {
+        if rows.len() != n {
+            return Err((
+                key("adjacency"),
+                Invalid::Graph(GraphError::WrongRowCount {
+                    rows: rows.len(),
+                    n,
+                }),
+            ));
+        }
+        Graph::from_adjacency(rows).map_err(adjacency_fail)?
+    } else {
+        return Err((vec![Key("formation")], Invalid::Graph(GraphError::NoSource)));
+    };
+    Ok(Formation {
+        graph,
+        weighting,
+        gain,
+    })
+}
+
+/// 1-based agent pairs to 0-based ones, each number checked against `1..=n`.
+fn zero_based(
+    pairs: &[[usize; 2]],
+    key: &'static str,
+    n: usize,
+) -> Result<Vec<(usize, usize)>, Fail> {
+    let mut out = Vec::with_capacity(pairs.len());
+    for (k, &[i, j]) in pairs.iter().enumerate() {
+        for (m, agent) in [i, j].into_iter().enumerate() {
+            if agent == 0 || agent > n {
+                return Err((
+                    vec![Key("formation"), Key(key), At(k), At(m)],
+                    Invalid::Graph(GraphError::AgentOutOfRange { agent, n }),
+                ));
+            }
+        }
+        out.push((i - 1, j - 1));
+    }
+    Ok(out)
+}
+
+/// Locates the pair of `edges`/`arcs` behind a graph error (error path only: one scan).
+fn pair_fail(pairs: &[[usize; 2]], key: &'static str, e: GraphError) -> Fail {
+    let mut path = vec![Key("formation"), Key(key)];
+    let undirected = key == "edges";
+    match e {
+        GraphError::SelfLoop { agent } => {
+            if let Some(k) = pairs.iter().position(|&p| p == [agent, agent]) {
+                path.push(At(k));
+            }
+        }
+        GraphError::DuplicateLink { i, j } => {
+            let same = |p: &[usize; 2]| *p == [i, j] || (undirected && *p == [j, i]);
+            let mut matching = pairs.iter().enumerate().filter(|(_, p)| same(p));
+            if let (Some((_, first)), Some((k, again))) = (matching.next(), matching.next()) {
+                path.push(At(k));
+                if undirected {
+                    return (
+                        path,
+                        Invalid::RepeatedEdge {
+                            edge: *again,
+                            earlier: *first,
+                        },
+                    );
+                }
+            }
+        }
+        _ => {}
+    }
+    (path, Invalid::Graph(e))
+}
+
+/// Locates the entry of `adjacency` behind a graph error.
+fn adjacency_fail(e: GraphError) -> Fail {
+    let mut path = vec![Key("formation"), Key("adjacency")];
+    match e {
+        GraphError::NotSquare { row, .. } => path.push(At(row.saturating_sub(1))),
+        GraphError::InvalidWeight { i, j, .. } => {
+            path.extend([At(i.saturating_sub(1)), At(j.saturating_sub(1))]);
+        }
+        GraphError::SelfLoop { agent } => {
+            path.extend([At(agent.saturating_sub(1)), At(agent.saturating_sub(1))]);
+        }
+        _ => {}
+    }
+    (path, Invalid::Graph(e))
+}
+
+/// The name and entry of a control error's key (`"ke[1]"` → `("ke", Some(1))`).
+fn control_steps(e: &ControlError) -> (&'static str, Option<usize>) {
     let key: &'static str = match e {
         ControlError::NotPositive { key, .. }
         | ControlError::Negative { key, .. }
@@ -820,147 +648,384 @@ fn control_path(table: &'static str, e: &ControlError) -> Vec<KeyStep> {
         ControlError::ZeroDelta3 => "delta[2]",
         ControlError::ZeroDirection => "direction",
     };
-    let mut path = vec![KeyStep::Key(table)];
     match key.split_once('[') {
-        Some((name, rest)) => {
-            let name: &'static str = leak_known(name);
-            path.push(KeyStep::Key(name));
-            if let Ok(i) = rest.trim_end_matches(']').parse::<usize>() {
-                path.push(KeyStep::Index(i));
+        Some((name, rest)) => (name, rest.trim_end_matches(']').parse().ok()),
+        None => (key, None),
+    }
+}
+
+/// A control error as a failure of the values under `table` (`controller`,
+/// `agents[i].path`). Plain number conditions become [`Invalid`]'s own (the
+/// key already names the value); `scalar` lists keys written as one number
+/// for several entries (a scalar `ke`), which are shown without an entry.
+fn control_fail(mut table: Vec<KeyStep>, e: ControlError, scalar: &[&str]) -> Fail {
+    let (name, index) = control_steps(&e);
+    if matches!(name, "mass" | "gravity") {
+        table = vec![Key("vehicle_params")];
+    }
+    table.push(Key(name));
+    if let Some(i) = index
+        && !scalar.contains(&name)
+    {
+        table.push(Index(i));
+    }
+    let reason = match e {
+        ControlError::NotPositive { value, .. } => Invalid::NotPositive { value },
+        ControlError::Negative { value, .. } => Invalid::Negative { value },
+        ControlError::NotFinite { value, .. } => Invalid::NotFinite { value },
+        other => Invalid::Control(other),
+    };
+    (table, reason)
+}
+
+/// A dynamics error (limits, vehicle parameters) as a failure of its key;
+/// `rates_scalar`: `rates` was one number for the three axes.
+fn dynamics_fail(e: DynamicsError, rates_scalar: bool) -> Fail {
+    let key = |table: &'static str, k: &'static str| vec![Key(table), Key(k)];
+    let entry = |k: &'static str, i: usize| vec![Key("limits"), Key(k), Index(i)];
+    match e {
+        DynamicsError::InvalidMass(value) => (
+            key("vehicle_params", "mass"),
+            Invalid::NotPositive { value },
+        ),
+        DynamicsError::InvalidGravity(value) => (
+            key("vehicle_params", "gravity"),
+            Invalid::Negative { value },
+        ),
+        DynamicsError::InvalidSpeedLimit(value) => {
+            (key("limits", "speed"), Invalid::NotPositive { value })
+        }
+        DynamicsError::InvalidTurnRateLimit(value) => {
+            (key("limits", "turn_rate"), Invalid::NotPositive { value })
+        }
+        DynamicsError::InvalidMinThrust(value) => (entry("thrust", 0), Invalid::Negative { value }),
+        DynamicsError::InvalidMaxThrust(value) => (entry("thrust", 1), Invalid::Negative { value }),
+        DynamicsError::InvertedThrustRange { .. } => {
+            (key("limits", "thrust"), Invalid::Dynamics(e))
+        }
+        DynamicsError::InvalidRateLimit { axis, value } if rates_scalar => {
+            let _ = axis;
+            (key("limits", "rates"), Invalid::NotPositive { value })
+        }
+        DynamicsError::InvalidRateLimit { axis, value } => {
+            (entry("rates", axis), Invalid::NotPositive { value })
+        }
+    }
+}
+
+/// Every entry of `values` finite; the failure names the entry under `path`.
+fn finite_entries(values: &[f64], path: impl FnOnce() -> Vec<KeyStep>) -> Result<(), Fail> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(j) => {
+            let mut p = path();
+            p.push(Index(j));
+            let value = values.get(j).copied().unwrap_or(f64::NAN);
+            Err((p, Invalid::NotFinite { value }))
+        }
+    }
+}
+
+fn gamma0(i: usize, a: &AgentTable) -> Result<f64, Fail> {
+    finite(a.gamma0.unwrap_or(0.0)).map_err(|r| (agent_key(i, "gamma0"), r))
+}
+
+/// `kgamma`: required in path-following timing, unused (0 when absent) in tracking.
+fn kgamma(ctl: &ControllerTable, timing: Timing) -> Result<f64, Fail> {
+    match (ctl.kgamma, timing) {
+        (Some(k), _) => Ok(k),
+        (None, Timing::Tracking) => Ok(0.0),
+        (None, Timing::PathFollowing) => Err((
+            controller_key("kgamma"),
+            Invalid::Missing {
+                context: "timing = \"path-following\"",
+            },
+        )),
+    }
+}
+
+fn integrators(agents: &[AgentTable]) -> Result<Fleet, Fail> {
+    let not_for = |path| {
+        (
+            path,
+            Invalid::NotForVehicle {
+                vehicle: "integrator",
+            },
+        )
+    };
+    let mut x = Vec::with_capacity(agents.len());
+    for (i, a) in agents.iter().enumerate() {
+        if a.path.is_some() {
+            return Err(not_for(agent_key(i, "path")));
+        }
+        if a.gamma0.is_some() {
+            return Err(not_for(agent_key(i, "gamma0")));
+        }
+        let [x0] = a.start.as_slice() else {
+            return Err((
+                agent_key(i, "start"),
+                Invalid::WrongLength {
+                    expected: "1 ([x])",
+                    got: a.start.len(),
+                },
+            ));
+        };
+        finite_entries(&a.start, || agent_key(i, "start"))?;
+        x.push(*x0);
+    }
+    Ok(Fleet::Integrator(x))
+}
+
+fn unicycles(f: &ScenarioFile, timing: Timing) -> Result<Fleet, Fail> {
+    const VEHICLE: &str = "vehicle = \"unicycle\"";
+    let missing = |k| (controller_key(k), Invalid::Missing { context: VEHICLE });
+    let empty = ControllerTable::default();
+    let ctl = f.controller.as_ref().unwrap_or(&empty);
+    let (ke, ke_scalar) = match &ctl.ke {
+        None => return Err(missing("ke")),
+        Some(Numbers::Scalar(k)) => ([*k, *k], true),
+        Some(Numbers::List(v)) => match v.as_slice() {
+            [k1, k2] => ([*k1, *k2], false),
+            _ => {
+                return Err((
+                    controller_key("ke"),
+                    Invalid::WrongLength {
+                        expected: "2 ([ke1, ke2]), or a single number for both",
+                        got: v.len(),
+                    },
+                ));
             }
+        },
+    };
+    let epsilon = match ctl.epsilon.as_deref() {
+        None => return Err(missing("epsilon")),
+        Some([e1, e2]) => [*e1, *e2],
+        Some(v) => {
+            return Err((
+                controller_key("epsilon"),
+                Invalid::WrongLength {
+                    expected: "2 ([epsilon1, epsilon2])",
+                    got: v.len(),
+                },
+            ));
         }
-        None => path.push(KeyStep::Key(key)),
+    };
+    let gains = UnicycleGains {
+        ke,
+        kgamma: kgamma(ctl, timing)?,
+        epsilon,
+    };
+    let scalar: &[&str] = if ke_scalar { &["ke"] } else { &[] };
+    UnicycleController::new(gains, timing)
+        .map_err(|e| control_fail(vec![Key("controller")], e, scalar))?;
+    let (speed, turn_rate) = f
+        .limits
+        .as_ref()
+        .map_or((None, None), |l| (l.speed, l.turn_rate));
+    let limits = UnicycleLimits::new(speed, turn_rate).map_err(|e| dynamics_fail(e, false))?;
+    let mut agents = Vec::with_capacity(f.agents.len());
+    for (i, a) in f.agents.iter().enumerate() {
+        let &[x, y, theta] = a.start.as_slice() else {
+            return Err((
+                agent_key(i, "start"),
+                Invalid::WrongLength {
+                    expected: "3 ([x, y, theta])",
+                    got: a.start.len(),
+                },
+            ));
+        };
+        finite_entries(&a.start, || agent_key(i, "start"))?;
+        agents.push(Agent {
+            start: UnicycleState { x, y, theta },
+            gamma0: gamma0(i, a)?,
+            path: path2(a.path.as_ref(), i)?,
+        });
     }
-    path
+    Ok(Fleet::Unicycle {
+        gains,
+        limits,
+        agents,
+    })
 }
 
-/// Maps a key name back to a static string among the known control keys.
-fn leak_known(name: &str) -> &'static str {
-    const KNOWN: &[&str] = &[
-        "ke",
-        "kgamma",
-        "epsilon",
-        "kphi",
-        "kpsi",
-        "delta",
-        "yaw",
-        "center",
-        "direction",
-    ];
-    KNOWN
-        .iter()
-        .copied()
-        .find(|k| *k == name)
-        .unwrap_or("controller")
-}
-
-fn center_and_path_key(i: usize, k: &'static str) -> Vec<KeyStep> {
-    vec![
-        KeyStep::Key("agents"),
-        KeyStep::Index(i),
-        KeyStep::Key("path"),
-        KeyStep::Key(k),
-    ]
-}
-
-fn path_error(i: usize, e: ControlError) -> (Vec<KeyStep>, Invalid) {
-    let mut path = vec![
-        KeyStep::Key("agents"),
-        KeyStep::Index(i),
-        KeyStep::Key("path"),
-    ];
-    let key = control_key("", &e);
-    let key = key.trim_start_matches('.');
-    let name = key.split('[').next().unwrap_or(key);
-    const PATH_KEYS: &[&str] = &[
-        "center",
-        "radius",
-        "scale",
-        "phase",
-        "a",
-        "climb",
-        "direction",
-    ];
-    if let Some(k) = PATH_KEYS.iter().copied().find(|k| *k == name) {
-        path.push(KeyStep::Key(k));
-        if let Some(idx) = key
-            .split('[')
-            .nth(1)
-            .and_then(|r| r.trim_end_matches(']').parse::<usize>().ok())
-        {
-            path.push(KeyStep::Index(idx));
+fn quadrotors(f: &ScenarioFile, timing: Timing) -> Result<Fleet, Fail> {
+    const VEHICLE: &str = "vehicle = \"quadrotor\"";
+    let missing = |path| (path, Invalid::Missing { context: VEHICLE });
+    let empty = ControllerTable::default();
+    let ctl = f.controller.as_ref().unwrap_or(&empty);
+    let ke = match &ctl.ke {
+        None => return Err(missing(controller_key("ke"))),
+        Some(Numbers::Scalar(k)) => *k,
+        Some(Numbers::List(v)) => {
+            return Err((controller_key("ke"), Invalid::NotScalar { got: v.len() }));
         }
+    };
+    let kphi = ctl.kphi.ok_or_else(|| missing(controller_key("kphi")))?;
+    let kpsi = ctl.kpsi.ok_or_else(|| missing(controller_key("kpsi")))?;
+    let delta = match ctl.delta.as_deref() {
+        None => return Err(missing(controller_key("delta"))),
+        Some(&[d1, d2, d3]) => Vector3::new(d1, d2, d3),
+        Some(v) => {
+            return Err((
+                controller_key("delta"),
+                Invalid::WrongLength {
+                    expected: "3 ([delta1, delta2, delta3])",
+                    got: v.len(),
+                },
+            ));
+        }
+    };
+    let gains = QuadrotorGains {
+        ke,
+        kphi,
+        kgamma: kgamma(ctl, timing)?,
+        kpsi,
+        delta,
+        yaw: ctl.yaw.unwrap_or(0.0),
+    };
+    let params = f.vehicle_params.as_ref();
+    let mass = params
+        .and_then(|p| p.mass)
+        .ok_or_else(|| missing(vec![Key("vehicle_params"), Key("mass")]))?;
+    let gravity = params.and_then(|p| p.gravity).unwrap_or(DEFAULT_GRAVITY);
+    let model = Quadrotor::new(mass, gravity).map_err(|e| dynamics_fail(e, false))?;
+    QuadrotorController::new(gains, mass, gravity, timing)
+        .map_err(|e| control_fail(vec![Key("controller")], e, &[]))?;
+    let limits = quadrotor_limits(f.limits.as_ref())?;
+    let mut agents = Vec::with_capacity(f.agents.len());
+    for (i, a) in f.agents.iter().enumerate() {
+        let (position, yaw) = match *a.start.as_slice() {
+            [x, y, z] => (Vector3::new(x, y, z), 0.0),
+            [x, y, z, yaw] => (Vector3::new(x, y, z), yaw),
+            _ => {
+                return Err((
+                    agent_key(i, "start"),
+                    Invalid::WrongLength {
+                        expected: "3 or 4 ([x, y, z] or [x, y, z, yaw], NED)",
+                        got: a.start.len(),
+                    },
+                ));
+            }
+        };
+        finite_entries(&a.start, || agent_key(i, "start"))?;
+        agents.push(Agent {
+            start: QuadrotorState::at_rest(position, yaw),
+            gamma0: gamma0(i, a)?,
+            path: path3(a.path.as_ref(), i)?,
+        });
     }
-    (path, Invalid::Control(e))
+    Ok(Fleet::Quadrotor {
+        gains,
+        model,
+        limits,
+        agents,
+    })
 }
 
-fn vec_of<const D: usize>(
+fn quadrotor_limits(limits: Option<&file::LimitsTable>) -> Result<QuadrotorLimits, Fail> {
+    let Some(limits) = limits else {
+        return Ok(QuadrotorLimits::UNLIMITED);
+    };
+    let (thrust_min, thrust_max) = match limits.thrust.as_deref() {
+        None => (0.0, None),
+        Some(&[min, max]) => (min, Some(max)),
+        Some(v) => {
+            return Err((
+                vec![Key("limits"), Key("thrust")],
+                Invalid::WrongLength {
+                    expected: "2 ([min, max] in N)",
+                    got: v.len(),
+                },
+            ));
+        }
+    };
+    let (rates, rates_scalar) = match &limits.rates {
+        None => (None, false),
+        Some(Numbers::Scalar(r)) => (Some(Vector3::repeat(*r)), true),
+        Some(Numbers::List(v)) => match v.as_slice() {
+            &[r1, r2, r3] => (Some(Vector3::new(r1, r2, r3)), false),
+            _ => {
+                return Err((
+                    vec![Key("limits"), Key("rates")],
+                    Invalid::WrongLength {
+                        expected: "3 (one per axis), or a single number for all three",
+                        got: v.len(),
+                    },
+                ));
+            }
+        },
+    };
+    QuadrotorLimits::new(thrust_min, thrust_max, rates).map_err(|e| dynamics_fail(e, rates_scalar))
+}
+
+fn path_key(i: usize, k: &'static str) -> Vec<KeyStep> {
+    vec![Key("agents"), Index(i), Key("path"), Key(k)]
+}
+
+/// A centre or direction of `D` finite entries.
+fn vector<const D: usize>(
     v: &[f64],
     i: usize,
     key: &'static str,
     expected: &'static str,
-) -> Result<[f64; D], (Vec<KeyStep>, Invalid)> {
+) -> Result<[f64; D], Fail> {
     let arr: [f64; D] = v.try_into().map_err(|_| {
         (
-            center_and_path_key(i, key),
+            path_key(i, key),
             Invalid::WrongLength {
                 expected,
                 got: v.len(),
             },
         )
     })?;
-    for (j, x) in arr.iter().enumerate() {
-        if !x.is_finite() {
-            let mut p = center_and_path_key(i, key);
-            p.push(KeyStep::Index(j));
-            return Err((p, Invalid::NotFinite { value: *x }));
-        }
-    }
+    finite_entries(&arr, || path_key(i, key))?;
     Ok(arr)
 }
 
-fn path2(table: Option<&PathTable>, i: usize) -> Result<Path2, (Vec<KeyStep>, Invalid)> {
+fn path_missing(i: usize, vehicle: &'static str) -> Fail {
+    (
+        vec![Key("agents"), Index(i), Key("path")],
+        Invalid::Missing { context: vehicle },
+    )
+}
+
+fn path_fail(i: usize) -> impl Fn(ControlError) -> Fail {
+    move |e| control_fail(vec![Key("agents"), Index(i), Key("path")], e, &[])
+}
+
+fn path2(table: Option<&PathTable>, i: usize) -> Result<Path2, Fail> {
+    const CENTER: &str = "2 ([x, y]: unicycle paths are planar)";
     let Some(table) = table else {
-        return Err((
-            vec![
-                KeyStep::Key("agents"),
-                KeyStep::Index(i),
-                KeyStep::Key("path"),
-            ],
-            Invalid::Missing {
-                context: "vehicle = \"unicycle\"",
-            },
-        ));
+        return Err(path_missing(i, "vehicle = \"unicycle\""));
     };
-    let c2 = |c: &[f64]| {
-        vec_of::<2>(c, i, "center", "2 (unicycle paths are planar)")
-            .map(|[x, y]| Vector2::new(x, y))
-    };
+    let c2 = |c: &[f64]| vector::<2>(c, i, "center", CENTER).map(Vector2::from);
     match table {
         PathTable::Circle {
             center,
             radius,
             scale,
             phase,
-        } => Path2::circle(c2(center)?, *radius, *scale, phase.unwrap_or(0.0))
-            .map_err(|e| path_error(i, e)),
+        } => {
+            Path2::circle(c2(center)?, *radius, *scale, phase.unwrap_or(0.0)).map_err(path_fail(i))
+        }
         PathTable::Line { center, direction } => {
-            let d = vec_of::<2>(direction, i, "direction", "2").map(|[x, y]| Vector2::new(x, y))?;
-            Path2::line(c2(center)?, d).map_err(|e| path_error(i, e))
+            let center = c2(center)?;
+            let d = vector::<2>(
+                direction,
+                i,
+                "direction",
+                "2 ([x, y]: unicycle paths are planar)",
+            )?;
+            Path2::line(center, Vector2::from(d)).map_err(path_fail(i))
         }
         PathTable::Lemniscate {
             center,
             a,
             scale,
             phase,
-        } => Path2::lemniscate(c2(center)?, *a, *scale, phase.unwrap_or(0.0))
-            .map_err(|e| path_error(i, e)),
+        } => Path2::lemniscate(c2(center)?, *a, *scale, phase.unwrap_or(0.0)).map_err(path_fail(i)),
         PathTable::Helix { .. } => Err((
-            vec![
-                KeyStep::Key("agents"),
-                KeyStep::Index(i),
-                KeyStep::Key("path"),
-            ],
+            path_key(i, "kind"),
             Invalid::PathNotForVehicle {
                 kind: "helix",
                 vehicle: "unicycle",
@@ -969,41 +1034,32 @@ fn path2(table: Option<&PathTable>, i: usize) -> Result<Path2, (Vec<KeyStep>, In
     }
 }
 
-fn path3(table: Option<&PathTable>, i: usize) -> Result<Path3, (Vec<KeyStep>, Invalid)> {
+fn path3(table: Option<&PathTable>, i: usize) -> Result<Path3, Fail> {
+    const CENTER: &str = "3 ([x, y, z], NED: quadrotor paths are in space)";
     let Some(table) = table else {
-        return Err((
-            vec![
-                KeyStep::Key("agents"),
-                KeyStep::Index(i),
-                KeyStep::Key("path"),
-            ],
-            Invalid::Missing {
-                context: "vehicle = \"quadrotor\"",
-            },
-        ));
+        return Err(path_missing(i, "vehicle = \"quadrotor\""));
     };
-    let c3 = |c: &[f64]| {
-        vec_of::<3>(c, i, "center", "3 (quadrotor paths are in NED space)").map(Vector3::from)
-    };
+    let c3 = |c: &[f64]| vector::<3>(c, i, "center", CENTER).map(Vector3::from);
     match table {
         PathTable::Circle {
             center,
             radius,
             scale,
             phase,
-        } => Path3::circle(c3(center)?, *radius, *scale, phase.unwrap_or(0.0))
-            .map_err(|e| path_error(i, e)),
+        } => {
+            Path3::circle(c3(center)?, *radius, *scale, phase.unwrap_or(0.0)).map_err(path_fail(i))
+        }
         PathTable::Line { center, direction } => {
-            let d = vec_of::<3>(direction, i, "direction", "3").map(Vector3::from)?;
-            Path3::line(c3(center)?, d).map_err(|e| path_error(i, e))
+            let center = c3(center)?;
+            let d = vector::<3>(direction, i, "direction", "3 ([x, y, z], NED)")?;
+            Path3::line(center, Vector3::from(d)).map_err(path_fail(i))
         }
         PathTable::Lemniscate {
             center,
             a,
             scale,
             phase,
-        } => Path3::lemniscate(c3(center)?, *a, *scale, phase.unwrap_or(0.0))
-            .map_err(|e| path_error(i, e)),
+        } => Path3::lemniscate(c3(center)?, *a, *scale, phase.unwrap_or(0.0)).map_err(path_fail(i)),
         PathTable::Helix {
             center,
             radius,
@@ -1011,30 +1067,6 @@ fn path3(table: Option<&PathTable>, i: usize) -> Result<Path3, (Vec<KeyStep>, In
             climb,
             phase,
         } => Path3::helix(c3(center)?, *radius, *scale, *climb, phase.unwrap_or(0.0))
-            .map_err(|e| path_error(i, e)),
+            .map_err(path_fail(i)),
     }
-}
-
-/// `agents[3].path.radius` (agent tables counted from 1).
-fn key_string(path: &[KeyStep]) -> String {
-    let mut out = String::new();
-    let mut after_agents = false;
-    for step in path {
-        match step {
-            KeyStep::Key(k) => {
-                if !out.is_empty() {
-                    out.push('.');
-                }
-                out.push_str(k);
-                after_agents = *k == "agents";
-            }
-            KeyStep::Index(i) => {
-                // Agent tables are numbered like agents (from 1); vector entries from 0.
-                let shown = if after_agents { i + 1 } else { *i };
-                out.push_str(&format!("[{shown}]"));
-                after_agents = false;
-            }
-        }
-    }
-    out
 }
