@@ -2427,9 +2427,14 @@ fn mutations_never_panic() {
             }
             Ok(Err(e)) => {
                 rejected += 1;
+                // One clear message: the file first, on one line; a rejected
+                // value always has its key.
                 let msg = e.to_string();
                 assert!(msg.starts_with("case.toml"), "{msg}");
-                assert!(!msg.trim().is_empty());
+                assert!(!msg.contains('\n'), "{msg:?}");
+                if e.reason().is_some() {
+                    assert!(e.key().is_some_and(|k| !k.is_empty()), "{msg}");
+                }
             }
             Err(_) => panic!("panicked on:\n{src}"),
         }
