@@ -1,7 +1,98 @@
 //! Thin simulator: scenario files, the sampled-data stepping loop and result
 //! files.
 //!
-//! (Documentation completed below.)
+//! flock-sim wires the four libraries together — `flock-graph` (the
+//! formation graph and its weights), `flock-consensus` (the speed
+//! assignment), `flock-control` (paths and laws) and `flock-dynamics`
+//! (models, saturation, RK4) — and adds only what a run needs: scenario
+//! files ([`Scenario`], SCENARIOS.md), the stepping loop ([`Simulation`]) and
+//! result files ([`run_to_folder`]). It does not plot unless the `plots`
+//! feature is on ([`figures`]), and it never prints.
+//!
+//! # The stepping loop (MATH.md §6)
+//!
+//! With `N = round(duration / dt)` steps and `t_k = k · dt` from an integer
+//! counter, step `k` does, for every agent `i`:
+//!
+//! 1. the speed assignment from everyone's `(γ_j, γ̇_j)` at `t_k`:
+//!    `v_d,i = v_f + Σ_j w_ij (γ_j − γ_i)`, `v̇_d,i = Σ_j w_ij (γ̇_j − γ̇_i)`
+//!    (MATH.md §5; without a formation `v_d = v_f`, `v̇_d = 0`);
+//! 2. one evaluation of the path-following law (MATH.md §3 or §4) from the
+//!    state at `t_k`, giving `(u, γ̈)`, and saturation of `u`;
+//! 3. the inputs held over `[t_k, t_k + dt)`: one classic RK4 step of the
+//!    vehicle, and the exact update of the virtual target
+//!    `γ ← γ + dt γ̇ + ½ dt² γ̈`, `γ̇ ← γ̇ + dt γ̈`.
+//!
+//! Integrator agents run the agreement protocol instead:
+//! `u_i = Σ_j w_ij (x_j − x_i)`, `x ← x + dt u`. In `tracking` timing
+//! `γ_i = γ_i(0) + v_f t_k` exactly, `γ̇ = v_d = v_f`, `γ̈ = 0`.
+//!
+//! Rows are logged every `m = round(log_interval / dt)` steps and at `k = N`
+//! (the final row carries the inputs that would be applied next). After
+//! every step the states are checked: a NaN or infinity stops the run with
+//! [`SimError::NonFinite`] naming the agent, step, time and quantity.
+//! The loop is deterministic, and with [`Simulation::with_threads`] agents
+//! are split across rayon workers without changing a bit of the result:
+//! each agent reads only its own state and the speed assignment computed
+//! before the parallel pass.
+//!
+//! # Files
+//!
+//! [`Scenario::from_file`] / [`Scenario::from_toml`] read the TOML format of
+//! SCENARIOS.md (unknown keys are rejected); every error is a
+//! [`ScenarioError`] whose message names the file, the key (agent tables
+//! counted from 1, vector entries from 0: `agents[3].path.center[1]`), the
+//! TOML line and column where the value is, and the reason. [`load`] also
+//! takes the name of a built-in scenario ([`BUILTINS`]: the six thesis
+//! simulations of MATH.md §8 and the agreement examples of thesis §2.2.4).
+//!
+//! [`run_to_folder`] writes `<out>/<name>/trajectory.csv` (streamed row by
+//! row, numbers in shortest round-trip form) and `summary.json`; the folder
+//! is created only after the scenario has been accepted.
+//!
+//! # Example: a scenario built in Rust
+//!
+//! ```
+//! use flock_control::{Path2, UnicycleGains};
+//! use flock_dynamics::{UnicycleLimits, UnicycleState};
+//! use flock_graph::{Graph, Weighting};
+//! use flock_sim::{Agent, Fleet, Formation, Scenario, Simulation};
+//! use nalgebra::Vector2;
+//!
+//! let agents = (0..3)
+//!     .map(|i| {
+//!         let radius = 10.0 + 2.0 * i as f64;
+//!         Ok(Agent {
+//!             start: UnicycleState { x: 0.0, y: radius - 1.0, theta: 0.0 },
+//!             gamma0: 0.0,
+//!             path: Path2::circle(Vector2::zeros(), radius, 10.0, 0.0)?,
+//!         })
+//!     })
+//!     .collect::<Result<Vec<_>, flock_control::ControlError>>()?;
+//! let fleet = Fleet::Unicycle {
+//!     gains: UnicycleGains { ke: [3.0, 3.0], kgamma: 10.0, epsilon: [0.5, 0.0] },
+//!     limits: UnicycleLimits::new(Some(2.0), Some(1.57))?,
+//!     agents,
+//! };
+//! let scenario = Scenario::new("three_unicycles", 0.01, 30.0, fleet)?
+//!     .with_speed(0.5)
+//!     .with_formation(Formation { graph: Graph::line(3)?, weighting: Weighting::Degree, gain: 1.0 });
+//!
+//! let samples = Simulation::new(&scenario)?.samples()?;
+//! let last = samples.last().unwrap();
+//! assert_eq!(last.step, 3000);
+//! for row in &last.rows {
+//!     assert!((row.gamma_dot - 0.5).abs() < 1e-2); // agreed speed
+//!     assert!((row.pos_err - 0.5).abs() < 1e-2); // |ε| from the path
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # Features
+
+//!
+//! * `plots` — SVG figures of runs through flock-plot ([`figures`]); off by
+//!   default so that embedding the simulator does not pull in plotters.
 
 mod builtin;
 mod error;

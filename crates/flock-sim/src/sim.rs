@@ -213,6 +213,12 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
     }
 }
 
+/// One agent's slots in the zipped per-agent arrays.
+type AgentItem<'a, S> = (
+    usize,
+    ((&'a mut S, (&'a mut f64, &'a mut f64)), &'a mut AgentRow),
+);
+
 /// Runs `fleet.agent` over every agent, on `pool` when given. Every agent
 /// reads only its own data and the speed assignment computed before, so the
 /// result does not depend on the split.
@@ -231,10 +237,7 @@ fn for_each_agent<F: AgentLaw>(
     integrate: bool,
     pool: Option<&rayon::ThreadPool>,
 ) {
-    let body = |(i, ((s, (g, gd)), row)): (
-        usize,
-        ((&mut F::State, (&mut f64, &mut f64)), &mut AgentRow),
-    )| {
+    let body = |(i, ((s, (g, gd)), row)): AgentItem<'_, F::State>| {
         let speed = SpeedAssignment {
             v_d: v_d[i],
             v_d_dot: v_d_dot[i],
@@ -285,7 +288,7 @@ enum Vehicles {
     },
     Quadrotor {
         states: Vec<QuadrotorState>,
-        fleet: QuadrotorFleet,
+        fleet: Box<QuadrotorFleet>,
     },
 }
 
@@ -392,13 +395,13 @@ impl Simulation {
                 (
                     Vehicles::Quadrotor {
                         states: agents.iter().map(|a| a.start).collect(),
-                        fleet: PathFleet {
+                        fleet: Box::new(PathFleet {
                             paths: agents.iter().map(|a| a.path).collect(),
                             gamma0: gamma0.clone(),
                             controller,
                             model: *model,
                             limits: *limits,
-                        },
+                        }),
                     },
                     gamma0,
                 )
@@ -519,7 +522,7 @@ impl Simulation {
     /// observer's error.
     pub fn run<O: Observer + ?Sized>(&mut self, observer: &mut O) -> Result<(), SimError> {
         while self.k < self.steps {
-            let log = self.k % self.log_every == 0;
+            let log = self.k.is_multiple_of(self.log_every);
             self.advance(log)?;
             if log {
                 observer.observe(&self.sample_at(self.k - 1))?;
@@ -682,7 +685,7 @@ impl Simulation {
                 pool,
             ),
             Vehicles::Quadrotor { states, fleet } => for_each_agent(
-                fleet,
+                &**fleet,
                 states,
                 &mut self.gamma,
                 &mut self.gamma_dot,
