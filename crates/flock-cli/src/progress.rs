@@ -31,8 +31,10 @@ impl Progress {
     }
 
     fn show(&self) -> ProgressBar {
+        // The clock shows the whole run, not just the time since the bar appeared.
         let bar =
-            ProgressBar::with_draw_target(Some(self.total_steps), ProgressDrawTarget::stderr());
+            ProgressBar::with_draw_target(Some(self.total_steps), ProgressDrawTarget::stderr())
+                .with_elapsed(self.start.elapsed());
         // ASCII only: indicatif is built without unicode-width.
         if let Ok(style) = ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} steps, {eta} left",

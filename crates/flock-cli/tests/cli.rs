@@ -1,5 +1,8 @@
 //! The `flock` binary end to end: commands, result folders, error handling.
 
+// Test helpers fail loudly on a broken fixture.
+#![allow(clippy::unwrap_used, clippy::panic)]
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
