@@ -99,6 +99,7 @@ mod error;
 #[cfg(feature = "plots")]
 pub mod figures;
 pub mod file;
+pub mod generate;
 mod output;
 mod scenario;
 mod sim;

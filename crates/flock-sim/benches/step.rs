@@ -1,0 +1,56 @@
+//! The full simulation step — every agent's law, the consensus exchange, the
+//! RK4 vehicle step and the SO(3) upkeep — in agent-steps per second, and the
+//! thesis's whole 6-drone, 80 s flight.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use flock_sim::generate::{FlockSpec, GraphKind, generate_scenario};
+use flock_sim::{Sample, SimError, Simulation, VehicleKind, load_builtin};
+use std::time::Duration;
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    for vehicle in [VehicleKind::Unicycle, VehicleKind::Quadrotor] {
+        for n in [6usize, 1_000, 100_000] {
+            // Long enough never to finish while measured.
+            let spec = FlockSpec { duration: 1e5, log_interval: 1e5, graph: GraphKind::Ring, ..FlockSpec::new("bench", vehicle, n) };
+            let scenario = generate_scenario(&spec).unwrap();
+            let mut sim = Simulation::new(&scenario).unwrap();
+            // Past the initial transient, into steady flight.
+            for _ in 0..200 {
+                sim.step().unwrap();
+            }
+            group.throughput(Throughput::Elements(n as u64));
+            if n >= 100_000 {
+                group.sample_size(10).measurement_time(Duration::from_secs(8));
+            } else {
+                group.sample_size(30).measurement_time(Duration::from_secs(4));
+            }
+            group.bench_function(BenchmarkId::new(vehicle.name(), n), |b| b.iter(|| sim.step().unwrap()));
+        }
+    }
+    group.finish();
+}
+
+fn thesis_flight(c: &mut Criterion) {
+    let scenario = load_builtin("quad_cpf_levels").unwrap();
+    let mut group = c.benchmark_group("flight");
+    group.sample_size(10).measurement_time(Duration::from_secs(8));
+    group.throughput(Throughput::Elements((scenario.agents() * scenario.steps) as u64));
+    group.bench_function("quad_cpf_levels_80s", |b| {
+        b.iter(|| {
+            let mut sim = Simulation::new(&scenario).unwrap();
+            let mut rows = 0usize;
+            sim.run(&mut |s: &Sample<'_>| -> Result<(), SimError> {
+                rows += s.rows.len();
+                Ok(())
+            })
+            .unwrap();
+            rows
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, step, thesis_flight);
+criterion_main!(benches);
