@@ -4,7 +4,7 @@ use crate::{Graph, GraphError};
 
 /// Largest number of agents for which the dense spectral routines run: above
 /// it they return `Ok(None)` instead of an `O(n³)` dense eigendecomposition.
-pub const DENSE_SPECTRUM_LIMIT: usize = 2000;
+pub const DENSE_SPECTRUM_LIMIT: usize = 500;
 
 /// A complex eigenvalue `re + i·im`.
 #[derive(Debug, Clone, Copy, PartialEq)]

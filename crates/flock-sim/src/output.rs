@@ -20,6 +20,8 @@ pub const SETTLE_TOLERANCE: f64 = 0.01;
 /// `failure`, `dt`, `duration`, `final_gamma`, `settle_time`,
 /// `max_orthonormality_error`). For integrator scenarios the spread and
 /// consensus time are those of the states `x`, and the path quantities are null.
+/// For a failed run the `final_*` values are those of the last logged instant
+/// before the failure and `consensus_time` is null.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     /// `"ok"` or `"failed"`.
@@ -74,6 +76,7 @@ pub struct SummaryBuilder {
     consensus_since: Option<f64>,
     settled_since: Vec<Option<f64>>,
     max_orthonormality: f64,
+    steps_done: usize,
 }
 
 impl SummaryBuilder {
@@ -110,6 +113,7 @@ impl SummaryBuilder {
             consensus_since: None,
             settled_since: vec![None; n],
             max_orthonormality: 0.0,
+            steps_done: 0,
         }
     }
 
@@ -119,10 +123,11 @@ impl SummaryBuilder {
         self.summary.failure = Some(reason.to_owned());
     }
 
-    /// Records the measured wall time.
+    /// Records the measured wall time (of the steps actually run: a failed
+    /// run counts up to its last logged step).
     pub fn measured(&mut self, wall_seconds: f64) {
         self.summary.wall_seconds = Some(wall_seconds);
-        let agent_steps = (self.summary.agents * self.summary.steps) as f64;
+        let agent_steps = (self.summary.agents * self.steps_done) as f64;
         self.summary.agent_steps_per_second =
             (wall_seconds > 0.0).then(|| agent_steps / wall_seconds);
     }
@@ -165,18 +170,26 @@ impl Observer for SummaryBuilder {
         for row in sample.rows {
             self.max_orthonormality = self.max_orthonormality.max(row.orthonormality);
         }
-        if sample.is_final {
-            let summary = &mut self.summary;
-            summary.final_gamma_spread = s;
-            summary.consensus_time = if sample.rows.len() > 1 {
-                self.consensus_since
-            } else {
-                None
+        // The latest logged values: the final ones once the run ends, the
+        // last ones before the failure if it stops early.
+        self.steps_done = sample.step;
+        let summary = &mut self.summary;
+        summary.final_gamma_spread = s;
+        summary.consensus_time = if sample.rows.len() > 1 && sample.is_final {
+            self.consensus_since
+        } else {
+            None
+        };
+        if !integrator {
+            let fill = |target: &mut Option<Vec<f64>>, f: &dyn Fn(&crate::AgentRow) -> f64| {
+                let v = target.get_or_insert_with(Vec::new);
+                v.clear();
+                v.extend(sample.rows.iter().map(f));
             };
-            if !integrator {
-                summary.final_pos_err = Some(sample.rows.iter().map(|r| r.pos_err).collect());
-                summary.final_gamma = Some(sample.rows.iter().map(|r| r.gamma).collect());
-                summary.final_gamma_dot = Some(sample.rows.iter().map(|r| r.gamma_dot).collect());
+            fill(&mut summary.final_pos_err, &|r| r.pos_err);
+            fill(&mut summary.final_gamma, &|r| r.gamma);
+            fill(&mut summary.final_gamma_dot, &|r| r.gamma_dot);
+            if sample.is_final {
                 summary.settle_time = Some(self.settled_since.clone());
             }
         }
@@ -450,4 +463,41 @@ pub fn write_summary(summary: &Summary, path: &Path) -> Result<(), SimError> {
     })?;
     text.push('\n');
     std::fs::write(path, text).map_err(|e| output_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_runs_keep_their_last_values() {
+        // Unit weights with gain 1e3 and dt = 0.1: |1 − dt λ| ≫ 1, the states overflow.
+        let src = "name = \"blowup\"\nvehicle = \"integrator\"\ndt = 0.1\nduration = 100.0\n\
+                   [formation]\ngain = 1000.0\nweights = \"unit\"\ngraph = \"complete\"\n\
+                   [[agents]]\nstart = [0.0]\n[[agents]]\nstart = [1.0]\n";
+        let scenario = Scenario::from_toml(src, "blowup.toml").unwrap();
+        let out = std::env::temp_dir().join(format!("flock-output-test-{}", std::process::id()));
+        let mut none = |_: &Sample<'_>| -> Result<(), SimError> { Ok(()) };
+        let err = run_to_folder(&scenario, &out, RunOptions::default(), &mut none).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                SimError::NonFinite {
+                    agent: 1,
+                    quantity: "x",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let text = std::fs::read_to_string(out.join("blowup").join("summary.json")).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(json["status"], "failed");
+        assert!(json["failure"].as_str().unwrap().contains("agent 1"));
+        assert!(json["final_gamma_spread"].as_f64().unwrap() > 1.0);
+        assert!(json["consensus_time"].is_null());
+        let rows = std::fs::read_to_string(out.join("blowup").join("trajectory.csv")).unwrap();
+        assert!(rows.lines().count() > 2);
+        let _ = std::fs::remove_dir_all(&out);
+    }
 }
