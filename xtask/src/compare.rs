@@ -24,9 +24,9 @@ fn tokens(text: &str) -> Vec<Token<'_>> {
     let mut text_start = 0;
     while i < bytes.len() {
         let starts_number = bytes[i].is_ascii_digit()
-            || ((bytes[i] == b'-' || bytes[i] == b'.') && bytes.get(i + 1).is_some_and(u8::is_ascii_digit))
-            // A number never starts inside an identifier such as `x1`.
-            ;
+            || ((bytes[i] == b'-' || bytes[i] == b'.')
+                && bytes.get(i + 1).is_some_and(u8::is_ascii_digit));
+        // A number never starts inside an identifier such as `x1`.
         let inside_word = i > 0 && (bytes[i - 1].is_ascii_alphabetic() || bytes[i - 1] == b'_');
         if starts_number && !inside_word {
             let start = i;
@@ -41,15 +41,12 @@ fn tokens(text: &str) -> Vec<Token<'_>> {
                 }
             }
             let literal = &text[start..i];
-            match literal.parse::<f64>() {
-                Ok(v) => {
-                    if text_start < start {
-                        out.push(Token::Text(&text[text_start..start]));
-                    }
-                    out.push(Token::Number(v, literal));
-                    text_start = i;
+            if let Ok(v) = literal.parse::<f64>() {
+                if text_start < start {
+                    out.push(Token::Text(&text[text_start..start]));
                 }
-                Err(_) => {}
+                out.push(Token::Number(v, literal));
+                text_start = i;
             }
         } else {
             i += 1;
