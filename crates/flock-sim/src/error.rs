@@ -103,6 +103,36 @@ pub enum Invalid {
         /// The name given.
         name: String,
     },
+    /// A start or `gamma0` beyond the simulator's divergence bound
+    /// ([`SimError::POSITION_BOUND`], [`SimError::GAMMA_BOUND`]): the run
+    /// would stop at its first step.
+    #[error(
+        "{} is beyond the simulator's divergence bound ±{}",
+        num(*value), num(*bound)
+    )]
+    TooLarge {
+        /// The value given.
+        value: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// Adjacency values whose weights overflow: the row sum of an agent
+    /// (degree weights) or `gain · a_ij` (unit weights) is not finite.
+    #[error(
+        "the weights of agent {agent} overflow (gain · a_ij or the row sum is not finite): use smaller values"
+    )]
+    WeightOverflow {
+        /// The agent, 1-based.
+        agent: usize,
+    },
+    /// A quadrotor start attitude (Rust API) that is not a rotation matrix.
+    #[error("the attitude is not a rotation matrix (‖RᵀR − I‖ = {}, det R = {})", num(*orthonormality), num(*det))]
+    NotRotation {
+        /// `‖RᵀR − I‖`.
+        orthonormality: f64,
+        /// `det R`.
+        det: f64,
+    },
     /// The number of agents does not match the formation graph.
     #[error("the formation graph has {graph} agents but the scenario has {agents}")]
     GraphSize {
@@ -230,6 +260,12 @@ impl ScenarioError {
 }
 
 /// A run that cannot start or that failed.
+///
+/// After every step the states are checked: a NaN or infinity is
+/// [`SimError::NonFinite`]; a position coordinate beyond
+/// ±[`SimError::POSITION_BOUND`] or a `γ` beyond ±[`SimError::GAMMA_BOUND`]
+/// is [`SimError::Diverged`]. Both name the agent, step, time and quantity.
+/// (Integrator states are only checked for finiteness.)
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     /// The scenario given through the Rust API is not acceptable.
@@ -252,6 +288,27 @@ pub enum SimError {
         /// What became non-finite.
         quantity: &'static str,
     },
+    /// A state grew past the divergence bound ([`SimError::POSITION_BOUND`]
+    /// for positions, [`SimError::GAMMA_BOUND`] for `γ`): the run is
+    /// numerically lost long before it overflows, so it stops here.
+    #[error(
+        "agent {agent}: {quantity} diverged at step {step} (t = {time} s): |{quantity}| = {} exceeds the bound {}",
+        num(*value), num(*bound)
+    )]
+    Diverged {
+        /// The agent, 1-based.
+        agent: usize,
+        /// The step.
+        step: usize,
+        /// Its time `k · dt`.
+        time: f64,
+        /// What diverged (`"position"`, `"gamma"`).
+        quantity: &'static str,
+        /// The value that exceeded the bound (the largest coordinate, for a position).
+        value: f64,
+        /// The bound it exceeded.
+        bound: f64,
+    },
     /// A thread pool could not be built.
     #[error("cannot start {threads} worker threads: {message}")]
     Threads {
@@ -271,4 +328,15 @@ pub enum SimError {
     /// An observer of the run stopped it.
     #[error("{0}")]
     Observer(String),
+}
+
+impl SimError {
+    /// Largest position coordinate (m) a unicycle or quadrotor may reach:
+    /// beyond it the run stops with [`SimError::Diverged`]. A thousand times
+    /// the Earth's diameter — no scenario of the project comes near it, and
+    /// `f64` positions there still resolve about 0.1 µm.
+    pub const POSITION_BOUND: f64 = 1e9;
+    /// Largest `|γ|` a path-following run may reach before it stops with
+    /// [`SimError::Diverged`].
+    pub const GAMMA_BOUND: f64 = 1e12;
 }

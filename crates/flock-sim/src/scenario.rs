@@ -102,9 +102,55 @@ impl Formation {
     /// The weights actually used, `W = k_c · w` (MATH.md §1).
     ///
     /// # Errors
-    /// [`Invalid::Graph`] for a non-positive or non-finite gain.
+    /// [`Invalid::Graph`] for a non-positive or non-finite gain,
+    /// [`Invalid::WeightOverflow`] when finite adjacency values overflow
+    /// (a row sum, or `gain · a_ij`, is not finite).
     pub fn weights(&self) -> Result<Graph, Invalid> {
-        Ok(self.graph.weighted(self.weighting, self.gain)?)
+        let weights = self.graph.weighted(self.weighting, self.gain)?;
+        if let Some(agent) = overflowing_row(&self.graph).or_else(|| overflowing_row(&weights)) {
+            return Err(Invalid::WeightOverflow { agent: agent + 1 });
+        }
+        Ok(weights)
+    }
+}
+
+/// The first agent whose row of `graph` has a non-finite weight or sum
+/// (with degree weights an infinite `d_i` would silently zero the row).
+fn overflowing_row(graph: &Graph) -> Option<usize> {
+    (0..graph.agents()).find(|&i| {
+        let mut sum = 0.0;
+        for (_, w) in graph.in_neighbours(i) {
+            if !w.is_finite() {
+                return true;
+            }
+            sum += w;
+        }
+        !sum.is_finite()
+    })
+}
+
+/// `|value| ≤ bound`: starts and `γ(0)` within the simulator's divergence
+/// bounds ([`SimError::POSITION_BOUND`], [`SimError::GAMMA_BOUND`]).
+fn within(value: f64, bound: f64) -> Result<f64, Invalid> {
+    if value.abs() <= bound {
+        Ok(value)
+    } else {
+        Err(Invalid::TooLarge { value, bound })
+    }
+}
+
+/// A start attitude that is a rotation: `‖RᵀR − I‖ ≤ 1e-9`, `det R > 0`
+/// (MATH.md §6 keeps it on SO(3); a file start always is one).
+fn rotation(start: &QuadrotorState) -> Result<(), Invalid> {
+    let orthonormality = start.orthonormality_error();
+    let det = start.attitude.determinant();
+    if orthonormality <= 1e-9 && det > 0.0 {
+        Ok(())
+    } else {
+        Err(Invalid::NotRotation {
+            orthonormality,
+            det,
+        })
     }
 }
 
@@ -326,7 +372,14 @@ impl Scenario {
                             Invalid::NotFinite { value: f64::NAN },
                         );
                     }
-                    if let Err(reason) = finite(a.gamma0) {
+                    for (j, p) in [a.start.x, a.start.y].into_iter().enumerate() {
+                        if let Err(reason) = within(p, SimError::POSITION_BOUND) {
+                            return fail(&format!("agents[{}].start[{j}]", i + 1), reason);
+                        }
+                    }
+                    if let Err(reason) =
+                        finite(a.gamma0).and_then(|g| within(g, SimError::GAMMA_BOUND))
+                    {
                         return fail(&format!("agents[{}].gamma0", i + 1), reason);
                     }
                 }
@@ -351,7 +404,17 @@ impl Scenario {
                             Invalid::NotFinite { value: f64::NAN },
                         );
                     }
-                    if let Err(reason) = finite(a.gamma0) {
+                    for (j, p) in a.start.position.iter().enumerate() {
+                        if let Err(reason) = within(*p, SimError::POSITION_BOUND) {
+                            return fail(&format!("agents[{}].start[{j}]", i + 1), reason);
+                        }
+                    }
+                    if let Err(reason) = rotation(&a.start) {
+                        return fail(&format!("agents[{}].start", i + 1), reason);
+                    }
+                    if let Err(reason) =
+                        finite(a.gamma0).and_then(|g| within(g, SimError::GAMMA_BOUND))
+                    {
                         return fail(&format!("agents[{}].gamma0", i + 1), reason);
                     }
                 }
@@ -563,11 +626,24 @@ fn formation(
     } else {
         return Err((vec![Key("formation")], Invalid::Graph(GraphError::NoSource)));
     };
-    Ok(Formation {
+    let formation = Formation {
         graph,
         weighting,
         gain,
-    })
+    };
+    // A huge gain, or huge adjacency values, can overflow the weights.
+    if let Err(reason) = formation.weights() {
+        let path = match (&reason, table.adjacency.is_some()) {
+            (Invalid::WeightOverflow { agent }, true) => {
+                let mut path = key("adjacency");
+                path.push(At(agent.saturating_sub(1)));
+                path
+            }
+            _ => key("gain"),
+        };
+        return Err((path, reason));
+    }
+    Ok(formation)
 }
 
 /// 1-based agent pairs to 0-based ones, each number checked against `1..=n`.
@@ -727,7 +803,21 @@ fn finite_entries(values: &[f64], path: impl FnOnce() -> Vec<KeyStep>) -> Result
 }
 
 fn gamma0(i: usize, a: &AgentTable) -> Result<f64, Fail> {
-    finite(a.gamma0.unwrap_or(0.0)).map_err(|r| (agent_key(i, "gamma0"), r))
+    finite(a.gamma0.unwrap_or(0.0))
+        .and_then(|g| within(g, SimError::GAMMA_BOUND))
+        .map_err(|r| (agent_key(i, "gamma0"), r))
+}
+
+/// The position entries `start[..dims]` within [`SimError::POSITION_BOUND`].
+fn start_within(i: usize, start: &[f64], dims: usize) -> Result<(), Fail> {
+    for (j, p) in start.iter().take(dims).enumerate() {
+        within(*p, SimError::POSITION_BOUND).map_err(|r| {
+            let mut key = agent_key(i, "start");
+            key.push(Index(j));
+            (key, r)
+        })?;
+    }
+    Ok(())
 }
 
 /// `kgamma`: required in path-following timing, unused (0 when absent) in tracking.
@@ -835,6 +925,7 @@ fn unicycles(f: &ScenarioFile, timing: Timing) -> Result<Fleet, Fail> {
             ));
         };
         finite_entries(&a.start, || agent_key(i, "start"))?;
+        start_within(i, &a.start, 2)?;
         agents.push(Agent {
             start: UnicycleState { x, y, theta },
             gamma0: gamma0(i, a)?,
@@ -908,6 +999,7 @@ fn quadrotors(f: &ScenarioFile, timing: Timing) -> Result<Fleet, Fail> {
             }
         };
         finite_entries(&a.start, || agent_key(i, "start"))?;
+        start_within(i, &a.start, 3)?;
         agents.push(Agent {
             start: QuadrotorState::at_rest(position, yaw),
             gamma0: gamma0(i, a)?,

@@ -701,7 +701,8 @@ impl Simulation {
         }
     }
 
-    /// Names the first agent whose state became non-finite.
+    /// Names the first agent whose state became non-finite or diverged past
+    /// [`SimError::POSITION_BOUND`] / [`SimError::GAMMA_BOUND`].
     fn check_finite(&self) -> Result<(), SimError> {
         let fail = |agent: usize, quantity: &'static str| {
             Err(SimError::NonFinite {
@@ -711,12 +712,25 @@ impl Simulation {
                 quantity,
             })
         };
+        let diverged = |agent: usize, quantity: &'static str, value: f64, bound: f64| {
+            Err(SimError::Diverged {
+                agent: agent + 1,
+                step: self.k,
+                time: self.k as f64 * self.dt,
+                quantity,
+                value,
+                bound,
+            })
+        };
         for (i, (g, gd)) in self.gamma.iter().zip(&self.gamma_dot).enumerate() {
             if !g.is_finite() {
                 return fail(i, "gamma");
             }
             if !gd.is_finite() {
                 return fail(i, "gamma_dot");
+            }
+            if g.abs() > SimError::GAMMA_BOUND {
+                return diverged(i, "gamma", g.abs(), SimError::GAMMA_BOUND);
             }
         }
         match &self.vehicles {
@@ -733,6 +747,10 @@ impl Simulation {
                     if !s.theta.is_finite() {
                         return fail(i, "theta");
                     }
+                    let far = s.x.abs().max(s.y.abs());
+                    if far > SimError::POSITION_BOUND {
+                        return diverged(i, "position", far, SimError::POSITION_BOUND);
+                    }
                 }
             }
             Vehicles::Quadrotor { states, .. } => {
@@ -745,6 +763,10 @@ impl Simulation {
                     }
                     if !s.velocity.iter().all(|v| v.is_finite()) {
                         return fail(i, "velocity");
+                    }
+                    let far = s.position.amax();
+                    if far > SimError::POSITION_BOUND {
+                        return diverged(i, "position", far, SimError::POSITION_BOUND);
                     }
                 }
             }
