@@ -185,4 +185,4 @@ pub use rotation::{
     reorthonormalize, roll_pitch_trig, rotation_from_euler_zyx, skew, so3_exp, yaw_zyx,
 };
 pub use saturation::{QuadrotorLimits, UnicycleLimits};
-pub use unicycle::{Unicycle, UnicycleInput, UnicycleState};
+pub use unicycle::{SMALL_ANGLE, Unicycle, UnicycleInput, UnicycleState, small_angle_sin_cos};

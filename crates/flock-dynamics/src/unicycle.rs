@@ -36,6 +36,61 @@ pub struct UnicycleInput {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Unicycle;
 
+impl Unicycle {
+    /// [`Model::step`] for a caller that already has `(sin θ, cos θ)` of the
+    /// current heading (the path-following law needs them too, so the
+    /// simulator computes them once per agent-step). `trig` must be
+    /// `state.theta.sin_cos()`; the result is then identical to [`Model::step`].
+    ///
+    /// The stage headings `θ + a`, `θ + 2a` with `a = ω dt / 2` come from
+    /// `(sin θ, cos θ)` and `(sin a, cos a)` by angle addition, and the latter
+    /// from [`small_angle_sin_cos`] (a series for the tiny `a` of a time step).
+    #[inline]
+    pub fn step_with_trig(
+        &self,
+        state: &UnicycleState,
+        trig: (f64, f64),
+        input: &UnicycleInput,
+        dt: f64,
+    ) -> UnicycleState {
+        let (s0, c0) = trig;
+        let (sa, ca) = small_angle_sin_cos(0.5 * dt * input.omega);
+        // θ + a
+        let c1 = c0 * ca - s0 * sa;
+        let s1 = s0 * ca + c0 * sa;
+        // θ + 2a
+        let c2 = c1 * ca - s1 * sa;
+        let s2 = s1 * ca + c1 * sa;
+        let k = dt * input.v / 6.0;
+        UnicycleState {
+            x: state.x + k * (c0 + 4.0 * c1 + c2),
+            y: state.y + k * (s0 + 4.0 * s1 + s2),
+            theta: state.theta + dt * input.omega,
+        }
+    }
+}
+
+/// Below this `|x|`, [`small_angle_sin_cos`] uses its series.
+pub const SMALL_ANGLE: f64 = 0.02;
+
+/// `(sin x, cos x)`: for `|x| ≤` [`SMALL_ANGLE`] by the Taylor series through
+/// `x⁹` and `x¹⁰` (truncation below `x¹¹/11! < 6e-27`, far under one ulp), else
+/// by `f64::sin_cos`. The angle a unicycle turns in half a step is tiny, and
+/// the series costs a few multiplications instead of a library call; it
+/// agrees with `sin_cos` to within a couple of ulps (tested to 1e-15
+/// relative).
+#[inline]
+pub fn small_angle_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() > SMALL_ANGLE {
+        return x.sin_cos();
+    }
+    let x2 = x * x;
+    let sin = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))));
+    let cos = 1.0
+        - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0))));
+    (sin, cos)
+}
+
 impl Model for Unicycle {
     type State = UnicycleState;
     type Input = UnicycleInput;
@@ -59,30 +114,39 @@ impl Model for Unicycle {
         }
     }
 
-    /// Classic RK4 with two `sin_cos` calls instead of four.
+    /// Classic RK4 with one `sin_cos` call instead of four.
     ///
     /// Under a zero-order hold `θ̇ = ω` is constant, so the stage headings are
     /// exactly `θ`, `θ + a`, `θ + a`, `θ + 2a` with `a = ω dt / 2`, and RK4
     /// reads `x⁺ = x + (v dt / 6)(cos θ + 4 cos(θ + a) + cos(θ + 2a))` (and
     /// the same with sin for `y`), `θ⁺ = θ + ω dt`. The stage cosines and
-    /// sines come from those of `θ` and `a` by angle addition. Agrees with the
+    /// sines come from those of `θ` and `a` by angle addition (see
+    /// [`Unicycle::step_with_trig`]). Agrees with the
     /// textbook RK4 to rounding (tested to 1e-12 relative).
     #[inline]
     fn step(&self, state: &UnicycleState, input: &UnicycleInput, dt: f64) -> UnicycleState {
-        let (s0, c0) = state.theta.sin_cos();
-        let (sa, ca) = (0.5 * dt * input.omega).sin_cos();
-        // θ + a
-        let c1 = c0 * ca - s0 * sa;
-        let s1 = s0 * ca + c0 * sa;
-        // θ + 2a
-        let c2 = c1 * ca - s1 * sa;
-        let s2 = s1 * ca + c1 * sa;
-        let k = dt * input.v / 6.0;
-        UnicycleState {
-            x: state.x + k * (c0 + 4.0 * c1 + c2),
-            y: state.y + k * (s0 + 4.0 * s1 + s2),
-            theta: state.theta + dt * input.omega,
+        self.step_with_trig(state, state.theta.sin_cos(), input, dt)
+    }
+}
+
+#[cfg(test)]
+mod small_angle_tests {
+    use super::*;
+
+    #[test]
+    fn series_agrees_with_libm() {
+        let mut worst: f64 = 0.0;
+        for k in -20_000..=20_000 {
+            let x = SMALL_ANGLE * f64::from(k) / 20_000.0 * 1.0000001;
+            let (s, c) = small_angle_sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            if s0 != 0.0 {
+                worst = worst.max(((s - s0) / s0).abs());
+            }
+            worst = worst.max(((c - c0) / c0).abs());
         }
+        assert!(worst < 1e-15, "worst relative error {worst:e}");
+        assert_eq!(small_angle_sin_cos(0.5), 0.5f64.sin_cos());
     }
 }
 
