@@ -114,7 +114,20 @@ trait AgentLaw: Sync {
         timing: Timing,
         row: Option<&mut AgentRow>,
         integrate: bool,
-    );
+    ) -> bool;
+}
+
+/// The in-register health check of one agent after its step: everything
+/// finite, positions and `γ` within the divergence bounds. Comparisons with
+/// NaN are false, and a NaN or infinity anywhere makes the sum non-finite.
+/// A `false` sends [`Simulation::check_finite`] to name the culprit.
+#[inline]
+fn healthy(position: &[f64], others_sum: f64, gamma: f64, gamma_dot: f64) -> bool {
+    let mut ok = (others_sum + gamma_dot).is_finite() && gamma.abs() <= SimError::GAMMA_BOUND;
+    for p in position {
+        ok &= p.abs() <= SimError::POSITION_BOUND;
+    }
+    ok
 }
 
 /// The exact update of the virtual target over a step with `γ̈` held (MATH.md §6).
@@ -141,7 +154,7 @@ impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>
         timing: Timing,
         row: Option<&mut AgentRow>,
         integrate: bool,
-    ) {
+    ) -> bool {
         let path = &self.paths[i];
         let out = self
             .controller
@@ -166,6 +179,7 @@ impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>
             *state = self.model.step(state, &u, dt);
             advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
         }
+        healthy(&[state.x, state.y], state.theta, *gamma, *gamma_dot)
     }
 }
 
@@ -184,7 +198,7 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
         timing: Timing,
         row: Option<&mut AgentRow>,
         integrate: bool,
-    ) {
+    ) -> bool {
         let path = &self.paths[i];
         let out = self
             .controller
@@ -210,6 +224,10 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
             *state = self.model.step(state, &u, dt);
             advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
         }
+        let (r, v) = (state.attitude.as_slice(), &state.velocity);
+        let others =
+            (r[0] + r[1] + r[2]) + (r[3] + r[4] + r[5]) + (r[6] + r[7] + r[8]) + (v.x + v.y + v.z);
+        healthy(state.position.as_slice(), others, *gamma, *gamma_dot)
     }
 }
 
@@ -236,7 +254,7 @@ fn for_each_agent<F: AgentLaw>(
     log: bool,
     integrate: bool,
     pool: Option<&rayon::ThreadPool>,
-) {
+) -> bool {
     let body = |(i, ((s, (g, gd)), row)): AgentItem<'_, F::State>| {
         let speed = SpeedAssignment {
             v_d: v_d[i],
@@ -252,7 +270,7 @@ fn for_each_agent<F: AgentLaw>(
             timing,
             log.then_some(row),
             integrate,
-        );
+        )
     };
     match pool {
         Some(pool) => pool.install(|| {
@@ -262,14 +280,15 @@ fn for_each_agent<F: AgentLaw>(
                 .zip(rows.par_iter_mut())
                 .enumerate()
                 .with_min_len(PARALLEL_GRAIN)
-                .for_each(body)
+                .map(body)
+                .reduce(|| true, |a, b| a & b)
         }),
         None => states
             .iter_mut()
             .zip(gamma.iter_mut().zip(gamma_dot.iter_mut()))
             .zip(rows.iter_mut())
             .enumerate()
-            .for_each(body),
+            .fold(true, |ok, item| ok & body(item)),
     }
 }
 
@@ -630,14 +649,16 @@ impl Simulation {
 
     /// One step `k → k + 1`, filling the rows of step `k` when `log`.
     fn advance(&mut self, log: bool) -> Result<(), SimError> {
-        self.pass(log, true);
+        let healthy = self.pass(log, true);
         self.k += 1;
-        self.check_finite()
+        // The pass checked every agent in registers; only a suspicion costs
+        // the scan that names the agent and the quantity.
+        if healthy { Ok(()) } else { self.check_finite() }
     }
 
     /// Speed assignment, then one law evaluation per agent (and the
     /// integration over `[t_k, t_k + dt)` when `integrate`).
-    fn pass(&mut self, log: bool, integrate: bool) {
+    fn pass(&mut self, log: bool, integrate: bool) -> bool {
         self.assign_speeds();
         let dt = self.dt;
         let pool = self
@@ -669,6 +690,7 @@ impl Simulation {
                         *xi += dt * ui;
                     }
                 }
+                x.iter().all(|v| v.is_finite())
             }
             Vehicles::Unicycle { states, fleet } => for_each_agent(
                 fleet,
