@@ -41,6 +41,9 @@ pub(crate) enum CliError {
         /// Why.
         source: PlotError,
     },
+    /// A formation cannot be generated.
+    #[error("cannot generate the formation: {0}")]
+    Generate(String),
     /// The report could not be written to stdout.
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),

@@ -7,6 +7,7 @@
 //! flock check <scenario.toml | builtin>
 //! flock list
 //! flock graph <scenario.toml | builtin>
+//! flock generate --vehicle unicycle|quadrotor --agents N [--graph G] [--lines] [-o FILE]
 //! ```
 //!
 //! * `run` simulates a scenario and writes `<DIR>/<name>/` (default DIR
@@ -22,6 +23,9 @@
 //! * `graph` describes the formation graph: links, symmetry, components,
 //!   spanning-tree roots, the weights, the Laplacian `L_W`, `λ₂(L_W)` and the
 //!   agents whose loss would disconnect the formation.
+//! * `generate` writes a scenario file for a large formation: `N` agents on
+//!   concentric circles (or parallel lines) with a ring, line, star, complete,
+//!   k-nearest-neighbour or seeded random geometric graph.
 //!
 //! A scenario argument is a file path, or a built-in name when no such file
 //! exists and it has no `.toml` extension. Errors are one line on stderr,
@@ -33,6 +37,7 @@
 
 mod error;
 mod format;
+mod generate;
 mod graph;
 mod progress;
 mod run;
@@ -88,6 +93,53 @@ enum Command {
         /// A scenario file, or the name of a built-in scenario.
         scenario: String,
     },
+    /// Write a scenario file for a large formation.
+    ///
+    /// Agents fly concentric circles (radii inner-radius + k·spacing, all
+    /// with parameter scale inner-radius) or parallel lines, with the thesis's
+    /// gains and limits; the graph is ring, line, star, complete (up to 2000
+    /// agents), nearest:K (k nearest start positions, symmetrised) or
+    /// geometric:RADIUS[:JITTER[:SEED]] (links shorter than RADIUS after a
+    /// seeded jitter of the starts).
+    Generate {
+        /// Vehicle kind.
+        #[arg(long, value_parser = ["unicycle", "quadrotor"])]
+        vehicle: String,
+        /// Number of agents.
+        #[arg(long)]
+        agents: usize,
+        /// Communication graph.
+        #[arg(long, default_value = "ring", value_parser = generate::parse_graph)]
+        graph: flock_sim::generate::GraphKind,
+        /// Parallel lines instead of concentric circles.
+        #[arg(long)]
+        lines: bool,
+        /// Distance between paths and between neighbours on a circle (m).
+        #[arg(long, default_value_t = 2.0)]
+        spacing: f64,
+        /// Radius of the innermost circle (m).
+        #[arg(long, default_value_t = 20.0)]
+        inner_radius: f64,
+        /// Scenario name.
+        #[arg(long, default_value = "generated")]
+        name: String,
+        /// Step (s).
+        #[arg(long, default_value_t = 0.001)]
+        dt: f64,
+        /// Duration (s).
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Seconds between logged rows (set it to the duration to log only
+        /// the first and last rows).
+        #[arg(long, default_value_t = 1.0)]
+        log_interval: f64,
+        /// Formation speed v_f.
+        #[arg(long, default_value_t = 0.75)]
+        speed: f64,
+        /// Output file (default: stdout).
+        #[arg(short, long, value_name = "FILE")]
+        output: Option<PathBuf>,
+    },
 }
 
 /// `--threads`: a whole number ≥ 1.
@@ -122,6 +174,40 @@ fn main() -> ExitCode {
         Command::Check { scenario } => check(&mut stdout, &scenario),
         Command::List => list(&mut stdout),
         Command::Graph { scenario } => graph::graph(&mut stdout, &scenario),
+        Command::Generate {
+            vehicle,
+            agents,
+            graph,
+            lines,
+            spacing,
+            inner_radius,
+            name,
+            dt,
+            duration,
+            log_interval,
+            speed,
+            output,
+        } => generate::generate(
+            &mut stdout,
+            &generate::Options {
+                name,
+                vehicle: if vehicle == "quadrotor" {
+                    flock_sim::VehicleKind::Quadrotor
+                } else {
+                    flock_sim::VehicleKind::Unicycle
+                },
+                agents,
+                lines,
+                spacing,
+                inner_radius,
+                graph,
+                dt,
+                duration,
+                log_interval,
+                speed,
+                output,
+            },
+        ),
     };
     let result = result.and_then(|()| stdout.flush().map_err(CliError::from));
     match result {

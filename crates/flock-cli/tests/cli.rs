@@ -502,3 +502,96 @@ fn help_for_every_subcommand() {
     assert_eq!(flock(&[], &tmp.0).status.code(), Some(2));
     assert_eq!(flock(&["fly"], &tmp.0).status.code(), Some(2));
 }
+
+#[test]
+fn generate_writes_a_valid_large_formation() {
+    let dir = std::env::temp_dir().join(format!("flock-cli-generate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("big.toml");
+    let flock = env!("CARGO_BIN_EXE_flock");
+    let out = std::process::Command::new(flock)
+        .args([
+            "generate",
+            "--vehicle",
+            "quadrotor",
+            "--agents",
+            "3000",
+            "--graph",
+            "nearest:4",
+            "--name",
+            "big",
+            "-o",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let check = std::process::Command::new(flock)
+        .arg("check")
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(check.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&check.stdout).trim(),
+        "ok: big (quadrotor, 3000 agents, 10000 steps)"
+    );
+    // To stdout, with a geometric graph on lines.
+    let out = std::process::Command::new(flock)
+        .args([
+            "generate",
+            "--vehicle",
+            "unicycle",
+            "--agents",
+            "10",
+            "--lines",
+            "--graph",
+            "geometric:2.5:0.1:7",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("vehicle = \"unicycle\"") && text.contains("kind = \"line\""),
+        "{text}"
+    );
+    // A complete graph on too many agents is refused and writes nothing.
+    let refused = dir.join("refused.toml");
+    let out = std::process::Command::new(flock)
+        .args([
+            "generate",
+            "--vehicle",
+            "unicycle",
+            "--agents",
+            "5000",
+            "--graph",
+            "complete",
+            "-o",
+        ])
+        .arg(&refused)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("complete graph on 5000 agents"));
+    assert!(!refused.exists());
+    let bad = std::process::Command::new(flock)
+        .args([
+            "generate",
+            "--vehicle",
+            "unicycle",
+            "--agents",
+            "5",
+            "--graph",
+            "nearest:x",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
