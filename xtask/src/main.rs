@@ -1,6 +1,7 @@
 //! Project automation: `cargo xtask reproduce` regenerates the reference results, `cargo xtask bench` runs the benchmarks.
 #![allow(clippy::print_stdout, clippy::print_stderr)] // a command-line tool talks to its user
 
+mod bench;
 mod compare;
 mod reproduce;
 
@@ -12,6 +13,8 @@ const USAGE: &str = "usage: cargo xtask <command>
 commands:
   reproduce           regenerate docs/reproduction/ from the built-in scenarios
   reproduce --check   regenerate into a temporary folder and compare with docs/reproduction/
+  bench               run the criterion benchmarks and write docs/benchmarks.md
+  bench --no-run      rewrite docs/benchmarks.md from the last results in target/criterion/
   help                this message";
 
 /// The workspace root (the xtask lives one level below it).
@@ -66,6 +69,11 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("reproduce") => reproduce(&args[1..]),
+        Some("bench") => match &args[1..] {
+            [] => bench::bench(&root(), false),
+            [flag] if flag == "--no-run" => bench::bench(&root(), true),
+            rest => Err(format!("bench: unexpected arguments {rest:?}\n\n{USAGE}")),
+        },
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())

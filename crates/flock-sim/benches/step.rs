@@ -13,7 +13,12 @@ fn step(c: &mut Criterion) {
     for vehicle in [VehicleKind::Unicycle, VehicleKind::Quadrotor] {
         for n in [6usize, 1_000, 100_000] {
             // Long enough never to finish while measured.
-            let spec = FlockSpec { duration: 1e5, log_interval: 1e5, graph: GraphKind::Ring, ..FlockSpec::new("bench", vehicle, n) };
+            let spec = FlockSpec {
+                duration: 1e5,
+                log_interval: 1e5,
+                graph: GraphKind::Ring,
+                ..FlockSpec::new("bench", vehicle, n)
+            };
             let scenario = generate_scenario(&spec).unwrap();
             let mut sim = Simulation::new(&scenario).unwrap();
             // Past the initial transient, into steady flight.
@@ -22,11 +27,17 @@ fn step(c: &mut Criterion) {
             }
             group.throughput(Throughput::Elements(n as u64));
             if n >= 100_000 {
-                group.sample_size(10).measurement_time(Duration::from_secs(8));
+                group
+                    .sample_size(10)
+                    .measurement_time(Duration::from_secs(8));
             } else {
-                group.sample_size(30).measurement_time(Duration::from_secs(4));
+                group
+                    .sample_size(30)
+                    .measurement_time(Duration::from_secs(4));
             }
-            group.bench_function(BenchmarkId::new(vehicle.name(), n), |b| b.iter(|| sim.step().unwrap()));
+            group.bench_function(BenchmarkId::new(vehicle.name(), n), |b| {
+                b.iter(|| sim.step().unwrap())
+            });
         }
     }
     group.finish();
@@ -35,8 +46,12 @@ fn step(c: &mut Criterion) {
 fn thesis_flight(c: &mut Criterion) {
     let scenario = load_builtin("quad_cpf_levels").unwrap();
     let mut group = c.benchmark_group("flight");
-    group.sample_size(10).measurement_time(Duration::from_secs(8));
-    group.throughput(Throughput::Elements((scenario.agents() * scenario.steps) as u64));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(8));
+    group.throughput(Throughput::Elements(
+        (scenario.agents() * scenario.steps) as u64,
+    ));
     group.bench_function("quad_cpf_levels_80s", |b| {
         b.iter(|| {
             let mut sim = Simulation::new(&scenario).unwrap();

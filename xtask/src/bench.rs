@@ -1,0 +1,235 @@
+//! `cargo xtask bench`: runs the criterion benchmarks and writes
+//! `docs/benchmarks.md` with the numbers against the project's targets.
+
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+/// One criterion result: mean time per iteration and elements per iteration.
+struct Measured {
+    mean_ns: f64,
+    low_ns: f64,
+    high_ns: f64,
+    elements: Option<f64>,
+}
+
+impl Measured {
+    fn per_element(&self) -> f64 {
+        self.mean_ns / self.elements.unwrap_or(1.0)
+    }
+}
+
+fn read_json(path: &Path) -> Result<Value, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Every `<criterion>/**/new/{benchmark,estimates}.json`, by full id.
+fn collect(criterion: &Path) -> Result<BTreeMap<String, Measured>, String> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![criterion.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if !path.is_dir() {
+                continue;
+            }
+            if path.file_name().is_some_and(|n| n == "new") && path.join("estimates.json").exists()
+            {
+                let bench = read_json(&path.join("benchmark.json"))?;
+                let est = read_json(&path.join("estimates.json"))?;
+                let id = bench["full_id"].as_str().unwrap_or_default().to_owned();
+                let mean = &est["mean"];
+                out.insert(
+                    id,
+                    Measured {
+                        mean_ns: mean["point_estimate"].as_f64().unwrap_or(f64::NAN),
+                        low_ns: mean["confidence_interval"]["lower_bound"]
+                            .as_f64()
+                            .unwrap_or(f64::NAN),
+                        high_ns: mean["confidence_interval"]["upper_bound"]
+                            .as_f64()
+                            .unwrap_or(f64::NAN),
+                        elements: bench["throughput"]["Elements"].as_f64(),
+                    },
+                );
+            } else {
+                stack.push(path);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn command_output(program: &str, args: &[&str]) -> String {
+    Command::new(program)
+        .args(args)
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+        .unwrap_or_default()
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Runs the benchmarks (unless `skip_run`) and writes `docs/benchmarks.md` under `root`.
+pub(crate) fn bench(root: &Path, skip_run: bool) -> Result<(), String> {
+    if !skip_run {
+        let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .current_dir(root)
+            .args(["bench", "--workspace"])
+            .status()
+            .map_err(|e| format!("cannot run cargo bench: {e}"))?;
+        if !status.success() {
+            return Err(format!("cargo bench failed ({status})"));
+        }
+    }
+    let results = collect(&root.join("target").join("criterion"))?;
+    if results.is_empty() {
+        return Err("no criterion results under target/criterion: run without --no-run".into());
+    }
+    let get = |id: &str| results.get(id);
+    let mut md = String::new();
+    let w = &mut md;
+    let _ = writeln!(w, "# Benchmarks\n");
+    let _ = writeln!(
+        w,
+        "Written by `cargo xtask bench`, which runs `cargo bench --workspace` (criterion, release profile with \
+         `codegen-units = 1` and thin LTO) and reads criterion's estimates. Rerun it to refresh this page; \
+         `cargo xtask bench --no-run` rewrites it from the last results in `target/criterion/`. Numbers are criterion's \
+         mean with its 95 % confidence interval; times per element divide by the throughput elements of the benchmark \
+         (calls or agent-steps).\n"
+    );
+    let _ = writeln!(
+        w,
+        "* machine: {} ({} cores reported by the OS), {}\n* commit: `{}`\n* toolchain: {}\n",
+        cpu_model(),
+        std::thread::available_parallelism().map_or(0, usize::from),
+        command_output("uname", &["-sr"]),
+        command_output("git", &["rev-parse", "--short", "HEAD"]),
+        command_output("rustc", &["--version"]),
+    );
+    let _ = writeln!(
+        w,
+        "The machines are shared 2-core virtual machines: expect ±20 % between runs. Speed claims in this project come \
+         from this page only, never from timed unit tests.\n"
+    );
+
+    // ---- Targets.
+    let _ = writeln!(w, "## Against the targets\n");
+    let _ = writeln!(w, "| target | measured | |\n|---|---|---|");
+    let verdict = |ok: bool| if ok { "met" } else { "**missed**" };
+    let mut target = |what: &str, id: &str, limit: f64, unit: &str| {
+        if let Some(m) = get(id) {
+            let v = m.per_element();
+            let _ = writeln!(
+                w,
+                "| {what} ≤ {limit} {unit} | {v:.1} {unit} (`{id}`) | {} |",
+                verdict(v <= limit)
+            );
+        }
+    };
+    target("quadrotor law", "control/quadrotor_law", 50.0, "ns/call");
+    target("unicycle law", "control/unicycle_law", 25.0, "ns/call");
+    for n in ["6", "1000", "100000"] {
+        target(
+            &format!("quadrotor agent-step, n = {n}"),
+            &format!("step/quadrotor/{n}"),
+            120.0,
+            "ns",
+        );
+        target(
+            &format!("unicycle agent-step, n = {n}"),
+            &format!("step/unicycle/{n}"),
+            60.0,
+            "ns",
+        );
+    }
+    if let Some(m) = get("flight/quad_cpf_levels_80s") {
+        let ms = m.mean_ns / 1e6;
+        let _ = writeln!(
+            w,
+            "| thesis 6-drone 80 s flight (480,000 agent-steps) ≤ 50 ms | {ms:.1} ms (`flight/quad_cpf_levels_80s`) | {} |",
+            verdict(ms <= 50.0)
+        );
+    }
+    for vehicle in ["unicycle", "quadrotor"] {
+        if let (Some(small), Some(large)) = (
+            get(&format!("step/{vehicle}/1000")),
+            get(&format!("step/{vehicle}/100000")),
+        ) {
+            let ratio = large.per_element() / small.per_element();
+            let _ = writeln!(
+                w,
+                "| {vehicle}: cost per agent-step at 100,000 agents ≤ 1.5 × at 1,000 | {ratio:.2} × | {} |",
+                verdict(ratio <= 1.5)
+            );
+        }
+        if let (Some(one), Some(two)) = (
+            get(&format!("step/{vehicle}/100000")),
+            get(&format!("step/{vehicle}_2threads/100000")),
+        ) {
+            let speedup = one.mean_ns / two.mean_ns;
+            let _ = writeln!(
+                w,
+                "| {vehicle}: 2 threads at 100,000 agents ≥ 1.6 × faster than 1 | {speedup:.2} × | {} |",
+                verdict(speedup >= 1.6)
+            );
+        }
+    }
+    let _ = writeln!(w);
+
+    // ---- Everything.
+    let _ = writeln!(w, "## All results\n");
+    let _ = writeln!(
+        w,
+        "| benchmark | time per iteration | elements | per element | per second |\n|---|---|---|---|---|"
+    );
+    let human = |ns: f64| {
+        if ns >= 1e6 {
+            format!("{:.2} ms", ns / 1e6)
+        } else if ns >= 1e3 {
+            format!("{:.2} µs", ns / 1e3)
+        } else {
+            format!("{ns:.1} ns")
+        }
+    };
+    for (id, m) in &results {
+        let per = m.per_element();
+        let _ = writeln!(
+            w,
+            "| `{id}` | {} [{} – {}] | {} | {} | {:.3e} |",
+            human(m.mean_ns),
+            human(m.low_ns),
+            human(m.high_ns),
+            m.elements.map_or_else(|| "–".into(), |e| format!("{e}")),
+            human(per),
+            1e9 / per
+        );
+    }
+    let _ = writeln!(w, "\n## How to rerun\n");
+    let _ = writeln!(
+        w,
+        "```sh\ncargo xtask bench                      # all benchmarks, then this page\n\
+         cargo bench -p flock-sim --bench step  # one suite\n\
+         cargo bench --workspace -- --test      # smoke test (what CI runs)\n```"
+    );
+    let path = root.join("docs").join("benchmarks.md");
+    std::fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
