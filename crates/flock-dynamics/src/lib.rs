@@ -172,14 +172,20 @@ mod error;
 mod integrator;
 mod model;
 mod quadrotor;
+mod realism;
+mod rigid;
 mod rotation;
 mod saturation;
 mod unicycle;
 
-pub use error::DynamicsError;
+pub use error::{DynamicsError, RealismError};
 pub use integrator::Integrator;
 pub use model::{Model, rk4_step, rk4_step_reference};
 pub use quadrotor::{Quadrotor, QuadrotorInput, QuadrotorState};
+pub use realism::{
+    Drag, Realism, RigidQuadrotor, RigidQuadrotorState, RotorDynamics, apply_ground_contact,
+};
+pub use rigid::{Inertia, RigidBody, RigidBodyState};
 pub use rotation::{
     EulerZyx, GIMBAL_LOCK_COS_PITCH, RollPitchTrig, euler_zyx, orthonormality_error,
     reorthonormalize, roll_pitch_trig, rotation_from_euler_zyx, skew, so3_exp, yaw_zyx,
