@@ -184,7 +184,9 @@ mod unicycle;
 
 pub use error::ControlError;
 pub use path::{Circle, Helix, Lemniscate, Line, Path, Path2, Path3, PathSample};
-pub use quadrotor::{QuadrotorController, QuadrotorGains, QuadrotorOutput, YAW_SINGULARITY};
+pub use quadrotor::{
+    QuadrotorController, QuadrotorGains, QuadrotorOutput, VelocityCorrection, YAW_SINGULARITY,
+};
 pub use unicycle::{UnicycleController, UnicycleGains, UnicycleOutput};
 
 /// How the virtual target `γ` moves (SCENARIOS.md `timing`).

@@ -52,6 +52,35 @@ pub struct QuadrotorOutput {
     pub z: f64,
 }
 
+/// An additive inertial correction of the quadrotor law's virtual velocity,
+/// for [`QuadrotorController::control_corrected`]: `Δ` (m/s, NED) and its
+/// time derivative `Δ̇` (m/s², NED), held over the step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VelocityCorrection {
+    /// `Δ`, added to the virtual velocity (inertial frame, m/s).
+    pub delta: Vector3<f64>,
+    /// `Δ̇` (inertial frame, m/s²); 0 for a correction held constant.
+    pub delta_dot: Vector3<f64>,
+}
+
+impl VelocityCorrection {
+    /// No correction: [`QuadrotorController::control_corrected`] is then
+    /// [`QuadrotorController::control`].
+    pub const ZERO: Self = Self {
+        delta: Vector3::new(0.0, 0.0, 0.0),
+        delta_dot: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// A correction held constant over the step (`Δ̇ = 0`).
+    #[must_use]
+    pub fn constant(delta: Vector3<f64>) -> Self {
+        Self {
+            delta,
+            delta_dot: Vector3::zeros(),
+        }
+    }
+}
+
 /// The quadrotor path-following controller (MATH.md §4).
 ///
 /// Construction validates the parameters and computes, once, the input matrix
@@ -269,6 +298,133 @@ impl QuadrotorController {
             phi,
             z,
         }
+    }
+
+    /// The law of [`QuadrotorController::control`] with an additive **inertial**
+    /// velocity correction `Δ(t)` in its virtual velocity: the backstepping
+    /// target for the body velocity becomes `t₁ v_d − k_e e + Rᵀ Δ`, so
+    ///
+    /// ```text
+    /// r₁' = v − t₁v_d + k_e e − RᵀΔ,        Φ' = r₁' − δ
+    /// h₀' = h₀ − RᵀΔ̇
+    /// b'  = −h₀' − e − k_Φ Φ',              ζ = B⁺b' + (I₄ − B⁺B) n
+    /// γ̈  = v̇_d + eᵀt₁ + Φ'ᵀc − k_γ z,       V' = ½|e|² + ½|Φ'|² + ½z²
+    /// ```
+    ///
+    /// (`n`, `c`, `e`, `t₁`, `t₂`, `z` as in [`QuadrotorController::control`];
+    /// `output.phi` is `Φ'`, `output.lyapunov` is `V'`). This is how a safety
+    /// layer hands a filtered velocity to the law (flock-safety).
+    ///
+    /// **Derivation.** `d/dt (RᵀΔ) = −ω × RᵀΔ + RᵀΔ̇`, and `ṙ₁ = −ω × r₁ − (T/m)e3
+    /// + h₀ − c z` (MATH.md §4). So `ṙ₁' = −ω × r₁' − (T/m)e3 + (h₀ − RᵀΔ̇) − c z`:
+    /// the rotation of `RᵀΔ` is absorbed by the `−ω × r₁` structure, and only
+    /// `Δ̇` enters `h₀`. **If `Δ` is held constant over the step (`Δ̇ = 0`),
+    /// `h₀` is unchanged**; only `Φ` shifts by `−RᵀΔ`. (A correction held
+    /// constant in the *body* frame would instead add `−ω × Δ_B` to `h₀`,
+    /// which depends on the input: that is why `Δ` is inertial.)
+    ///
+    /// **Lyapunov consequence.** With `Φ̇' = −ω×Φ' + Bζ + h₀' − cz` and
+    /// `ė = −ω×e − k_e e + Φ' + δ + RᵀΔ − t₁z`, along unsaturated solutions
+    ///
+    /// ```text
+    /// V̇' = −k_e|e|² − k_Φ|Φ'|² − k_γ z² + eᵀδ + eᵀRᵀΔ
+    /// ```
+    ///
+    /// exactly: the correction adds `eᵀRᵀΔ = (p − p_d)·Δ`, the power with which
+    /// it pushes the vehicle off its path (bounded by `|e| |Δ|`). When the
+    /// correction returns to zero (`Δ = 0`, `Δ̇ = 0`) the law is
+    /// [`QuadrotorController::control`] bit for bit and the identity of MATH.md §4
+    /// holds again: control is handed back to path following. At a sample
+    /// where `Δ` jumps, `Φ'` jumps by the opposite amount (the velocity is
+    /// continuous) and `V'` with it.
+    ///
+    /// **Why `Δ̇`.** The velocity error obeys `Φ̇' = −ω×Φ' − e − k_Φ Φ' − cz`, so
+    /// the vehicle follows a *jump* in its virtual velocity only at the rate
+    /// `k_Φ` (0.1 /s with the thesis gains, an acceleration of `k_Φ |Δ|`). A
+    /// continuous `Δ(t)` with `Δ̇` fed forward is followed at once: the
+    /// inertial velocity is then `ṗ = p_d' v_d − k_e (p − p_d) + R (δ + Φ') + Δ`,
+    /// with `Φ'` evolving as without correction. Pass `Δ̇` held over the step
+    /// (`Δ` moving linearly), as flock-safety's correction shaper does.
+    #[inline]
+    pub fn control_corrected<P: Path<Point = Vector3<f64>>>(
+        &self,
+        state: &QuadrotorState,
+        path: &P,
+        gamma: f64,
+        gamma_dot: f64,
+        speed: SpeedAssignment,
+        correction: VelocityCorrection,
+    ) -> QuadrotorOutput {
+        // Written out beside `control` (which stays untouched, so the thesis
+        // results cannot move); a test checks that a zero correction gives
+        // bit-identical output.
+        let r = &state.attitude;
+        let v = state.velocity;
+        let (v_d, v_d_dot) = (speed.v_d, speed.v_d_dot);
+        let ke = self.gains.ke;
+        let (yaw_a, yaw_k) = self.yaw_terms(r);
+        let sample = path.sample(gamma);
+
+        let e = r.tr_mul(&(state.position - sample.p));
+        let t1 = r.tr_mul(&sample.dp);
+        let t2 = r.tr_mul(&sample.ddp);
+        let z = gamma_dot - v_d;
+        let delta_body = r.tr_mul(&correction.delta); // RᵀΔ
+        let delta_dot_body = r.tr_mul(&correction.delta_dot); // RᵀΔ̇
+
+        let v_rel = v - t1 * v_d; // v − t₁ v_d
+        let phi = v_rel + e * ke - self.gains.delta - delta_body; // Φ' = r₁' − δ
+        let gravity_body = Vector3::new(r[(2, 0)], r[(2, 1)], r[(2, 2)]) * self.gravity;
+        // h₀' = h₀ − RᵀΔ̇ (see the derivation above).
+        let h0 = gravity_body - t2 * (v_d * v_d) - t1 * v_d_dot + v_rel * ke - delta_dot_body;
+        let c = t2 * v_d + t1 * ke;
+        let b = -h0 - e - phi * self.gains.kphi;
+
+        let zeta = if self.delta_vertical {
+            let omega2 = -b.x * self.inv_delta3;
+            Vector4::new(
+                -self.mass * b.z,
+                b.y * self.inv_delta3,
+                omega2,
+                yaw_a - yaw_k * omega2,
+            )
+        } else {
+            let zeta0 = self.b_pinv * b;
+            zeta0 + self.null_col * (yaw_a - yaw_k * zeta0[2])
+        };
+
+        let gamma_ddot = match self.timing {
+            Timing::PathFollowing => v_d_dot + e.dot(&t1) + phi.dot(&c) - self.gains.kgamma * z,
+            Timing::Tracking => 0.0,
+        };
+        QuadrotorOutput {
+            input: QuadrotorInput {
+                thrust: zeta[0],
+                omega: Vector3::new(zeta[1], zeta[2], zeta[3]),
+            },
+            gamma_ddot,
+            lyapunov: 0.5 * (e.norm_squared() + phi.norm_squared() + z * z),
+            e,
+            phi,
+            z,
+        }
+    }
+
+    /// The law's virtual velocity in inertial coordinates,
+    /// `R (t₁ v_d − k_e e + δ) = p_d'(γ) v_d − k_e (p − p_d(γ)) + R δ` (m/s): the
+    /// velocity `ṗ` the vehicle has when `Φ = 0`. The actual velocity is
+    /// `ṗ = R v = (this) + R Φ`.
+    #[inline]
+    pub fn virtual_velocity<P: Path<Point = Vector3<f64>>>(
+        &self,
+        state: &QuadrotorState,
+        path: &P,
+        gamma: f64,
+        speed: SpeedAssignment,
+    ) -> Vector3<f64> {
+        let sample = path.sample(gamma);
+        sample.dp * speed.v_d - (state.position - sample.p) * self.gains.ke
+            + state.attitude * self.gains.delta
     }
 
     /// `ω₃*` of MATH.md §4 as `a − k ω₂⁰`, from the entries of `R` alone (so it does not
@@ -502,5 +658,112 @@ mod tests {
             "{:?}",
             free.input.omega
         );
+    }
+
+    fn sk(w: &Vector3<f64>) -> Matrix3<f64> {
+        Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// A zero correction gives exactly `control`'s output.
+        #[test]
+        fn zero_correction_is_the_plain_law(
+            delta in delta(),
+            vertical in prop::bool::ANY,
+            roll in -1.4..1.4f64,
+            pitch in -1.4..1.4f64,
+            yaw in -3.2..3.2f64,
+            velocity in prop::array::uniform3(-3.0..3.0f64),
+            position in prop::array::uniform3(-10.0..10.0f64),
+            gamma in -20.0..20.0f64,
+        ) {
+            let delta = if vertical { Vector3::new(0.0, 0.0, delta.z) } else { delta };
+            let ctrl = QuadrotorController::new(gains(delta, 0.3), 0.65, 9.81, Timing::PathFollowing).unwrap();
+            let state = QuadrotorState {
+                position: Vector3::from(position),
+                attitude: *Rotation3::from_euler_angles(roll, pitch, yaw).matrix(),
+                velocity: Vector3::from(velocity),
+            };
+            let path = Path3::helix(Vector3::new(0.0, 0.0, -5.0), 10.0, 10.0, 0.3, 0.0).unwrap();
+            let speed = SpeedAssignment { v_d: 1.0, v_d_dot: 0.2 };
+            let plain = ctrl.control(&state, &path, gamma, 0.7, speed);
+            let corrected = ctrl.control_corrected(&state, &path, gamma, 0.7, speed, VelocityCorrection::ZERO);
+            prop_assert_eq!(plain, corrected);
+            // The virtual velocity plus RΦ is the actual inertial velocity.
+            let vv = ctrl.virtual_velocity(&state, &path, gamma, speed);
+            prop_assert!((vv + state.attitude * plain.phi - state.attitude * state.velocity).amax() < 1e-12);
+        }
+
+        /// V̇' = −k_e|e|² − k_Φ|Φ'|² − k_γ z² + eᵀδ + eᵀRᵀΔ along the unsaturated
+        /// closed loop, with Δ moving at Δ̇ (central difference of V' along the
+        /// vector field, one Richardson step; see tests/lyapunov.rs).
+        #[test]
+        fn corrected_lyapunov_identity(
+            delta in delta(),
+            vertical in prop::bool::ANY,
+            (roll, pitch, yaw) in (-1.2..1.2f64, -1.2..1.2f64, -3.0..3.0f64),
+            velocity in prop::array::uniform3(-3.0..3.0f64),
+            offset in prop::array::uniform3(-3.0..3.0f64),
+            (gamma, gamma_dot, v_d, v_d_dot) in (-20.0..20.0f64, -2.0..2.0f64, -2.0..2.0f64, -1.0..1.0f64),
+            correction in prop::array::uniform3(-2.0..2.0f64),
+            correction_dot in prop::array::uniform3(-2.0..2.0f64),
+        ) {
+            let delta = if vertical { Vector3::new(0.0, 0.0, delta.z) } else { delta };
+            let g = gains(delta, 0.3);
+            let ctrl = QuadrotorController::new(g, 0.65, 9.81, Timing::PathFollowing).unwrap();
+            let path = Path3::circle(Vector3::new(0.0, 0.0, -5.0), 8.0, 10.0, 0.2).unwrap();
+            let r = *Rotation3::from_euler_angles(roll, pitch, yaw).matrix();
+            let p = path.sample(gamma).p + Vector3::from(offset);
+            let v = Vector3::from(velocity);
+            let (c0, c1) = (Vector3::from(correction), Vector3::from(correction_dot));
+            let out = ctrl.control_corrected(
+                &QuadrotorState { position: p, attitude: r, velocity: v },
+                &path, gamma, gamma_dot, SpeedAssignment { v_d, v_d_dot },
+                VelocityCorrection { delta: c0, delta_dot: c1 },
+            );
+            let (thrust, w) = (out.input.thrust, out.input.omega);
+            let p_dot = r * v;
+            let r_dot = r * sk(&w);
+            let v_dot = -w.cross(&v) + r.transpose() * Vector3::z() * 9.81 - Vector3::z() * (thrust / 0.65);
+            let v_of = |h: f64| {
+                let state = QuadrotorState {
+                    position: p + p_dot * h,
+                    attitude: r + r_dot * h,
+                    velocity: v + v_dot * h,
+                };
+                ctrl.control_corrected(
+                    &state, &path, gamma + h * gamma_dot, gamma_dot + h * out.gamma_ddot,
+                    SpeedAssignment { v_d: v_d + h * v_d_dot, v_d_dot },
+                    VelocityCorrection { delta: c0 + c1 * h, delta_dot: c1 },
+                ).lyapunov
+            };
+            let rate = w.amax().max(gamma_dot.abs() / 10.0);
+            let d = |h: f64| (v_of(h) - v_of(-h)) / (2.0 * h);
+            let h = 1e-2 / (1.0 + rate);
+            let numeric = (4.0 * d(h / 2.0) - d(h)) / 3.0;
+            let (e, phi, z) = (out.e, out.phi, out.z);
+            let terms = [
+                -g.ke * e.norm_squared(),
+                -g.kphi * phi.norm_squared(),
+                -g.kgamma * z * z,
+                e.dot(&delta),
+                e.dot(&r.tr_mul(&c0)),
+            ];
+            let exact: f64 = terms.iter().sum();
+            let scale = 1.0 + terms.iter().map(|t| t.abs()).sum::<f64>();
+            prop_assert!((numeric - exact).abs() <= 1e-8 * scale, "{numeric} vs {exact}");
+            // Without the Δ̇ feed-forward the identity fails when Δ moves.
+            let stale = ctrl.control_corrected(
+                &QuadrotorState { position: p, attitude: r, velocity: v },
+                &path, gamma, gamma_dot, SpeedAssignment { v_d, v_d_dot },
+                VelocityCorrection::constant(c0),
+            );
+            prop_assert!((stale.phi - out.phi).amax() == 0.0);
+            if c1.norm() > 0.1 {
+                prop_assert!(stale.input != out.input);
+            }
+        }
     }
 }

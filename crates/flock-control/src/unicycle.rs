@@ -143,3 +143,116 @@ impl UnicycleController {
         }
     }
 }
+
+/// Additions for a safety layer: the offset point and its velocity, and the
+/// law with a correction of that velocity.
+impl UnicycleController {
+    /// The controlled (offset) point `p + R(θ) ε` (inertial, m): where the
+    /// law's error `e` is measured from. It stays `|ε|` from the vehicle.
+    #[inline]
+    pub fn offset_point(&self, state: &UnicycleState) -> Vector2<f64> {
+        let (sin, cos) = state.theta.sin_cos();
+        let [eps1, eps2] = self.gains.epsilon;
+        Vector2::new(
+            state.x + cos * eps1 - sin * eps2,
+            state.y + sin * eps1 + cos * eps2,
+        )
+    }
+
+    /// The offset point's inertial velocity under the input `u`,
+    /// `d/dt (p + Rε) = R(θ) Δ u = R(θ) (v − ε₂ ω, ε₁ ω)` (m/s, MATH.md §3).
+    /// For the unsaturated law output it is `p_d' v_d − R K_e e`: the law assigns
+    /// this velocity directly.
+    #[inline]
+    pub fn offset_point_velocity(
+        &self,
+        state: &UnicycleState,
+        input: &UnicycleInput,
+    ) -> Vector2<f64> {
+        let (sin, cos) = state.theta.sin_cos();
+        let [eps1, eps2] = self.gains.epsilon;
+        let body = Vector2::new(input.v - eps2 * input.omega, eps1 * input.omega);
+        Vector2::new(cos * body.x - sin * body.y, sin * body.x + cos * body.y)
+    }
+
+    /// The law of [`UnicycleController::control`] with an additive inertial
+    /// correction `Δ` of the offset point's velocity:
+    ///
+    /// ```text
+    /// u  = Δ_ε⁻¹ ( Rᵀ p_d' v_d − K_e e + Rᵀ Δ )      (Δ_ε = [[1, −ε₂], [0, ε₁]])
+    /// ```
+    ///
+    /// so the offset point moves at `p_d' v_d − R K_e e + Δ` exactly (the
+    /// unicycle is kinematic: no lag). `γ̈`, `e`, `z`, `V` are those of
+    /// [`UnicycleController::control`], and along unsaturated solutions
+    /// `V̇ = −eᵀK_e e − k_γ z² + eᵀRᵀΔ`: the correction's power against the
+    /// path error; with `Δ = 0` the output equals `control`'s.
+    #[inline]
+    pub fn control_corrected<P: Path<Point = Vector2<f64>>>(
+        &self,
+        state: &UnicycleState,
+        path: &P,
+        gamma: f64,
+        gamma_dot: f64,
+        speed: SpeedAssignment,
+        correction: Vector2<f64>,
+    ) -> UnicycleOutput {
+        let mut out = self.control(state, path, gamma, gamma_dot, speed);
+        let (sin, cos) = state.theta.sin_cos();
+        // Rᵀ Δ, then Δ_ε⁻¹ of it added to u (the law is affine in its target velocity).
+        let w0 = cos * correction.x + sin * correction.y;
+        let w1 = -sin * correction.x + cos * correction.y;
+        out.input.v += w0 + self.dinv01 * w1;
+        out.input.omega += self.dinv11 * w1;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Path2;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The corrected law moves the offset point at the nominal velocity plus Δ,
+        /// and a zero correction is the plain law.
+        #[test]
+        fn correction_adds_to_the_offset_point_velocity(
+            x in -10.0..10.0f64, y in -10.0..10.0f64, theta in -4.0..4.0f64,
+            eps1 in 0.1..1.0f64, reverse in prop::bool::ANY, eps2 in -1.0..1.0f64,
+            gamma in -20.0..20.0f64, gamma_dot in -2.0..2.0f64,
+            dx in -2.0..2.0f64, dy in -2.0..2.0f64,
+        ) {
+            let gains = UnicycleGains { ke: [3.0, 2.0], kgamma: 10.0, epsilon: [if reverse { -eps1 } else { eps1 }, eps2] };
+            let ctrl = UnicycleController::new(gains, Timing::PathFollowing).unwrap();
+            let path = Path2::circle(Vector2::zeros(), 10.0, 10.0, 0.0).unwrap();
+            let state = UnicycleState { x, y, theta };
+            let speed = SpeedAssignment::constant(0.8);
+            let plain = ctrl.control(&state, &path, gamma, gamma_dot, speed);
+            let zero = ctrl.control_corrected(&state, &path, gamma, gamma_dot, speed, Vector2::zeros());
+            prop_assert_eq!(plain, zero);
+            let delta = Vector2::new(dx, dy);
+            let corrected = ctrl.control_corrected(&state, &path, gamma, gamma_dot, speed, delta);
+            let nominal = ctrl.offset_point_velocity(&state, &plain.input);
+            let moved = ctrl.offset_point_velocity(&state, &corrected.input);
+            prop_assert!((moved - nominal - delta).amax() < 1e-12);
+            // Nominal: p_d' v_d − R K_e e.
+            let (s, c) = theta.sin_cos();
+            let ke_e = Vector2::new(3.0 * plain.e.x, 2.0 * plain.e.y);
+            let expected = path.sample(gamma).dp * 0.8 - Vector2::new(c * ke_e.x - s * ke_e.y, s * ke_e.x + c * ke_e.y);
+            prop_assert!((nominal - expected).amax() < 1e-12);
+            // The offset point: e = Rᵀ(p − p_d) + ε  ⇔  R e + p_d = p + R ε.
+            let point = ctrl.offset_point(&state);
+            let back = Vector2::new(c * plain.e.x - s * plain.e.y, s * plain.e.x + c * plain.e.y) + path.sample(gamma).p;
+            prop_assert!((point - back).amax() < 1e-12);
+            // Its derivative is the offset point velocity (finite difference).
+            let u = corrected.input;
+            let h = 1e-6;
+            let ahead = UnicycleState { x: x + h * u.v * c, y: y + h * u.v * s, theta: theta + h * u.omega };
+            let behind = UnicycleState { x: x - h * u.v * c, y: y - h * u.v * s, theta: theta - h * u.omega };
+            let fd = (ctrl.offset_point(&ahead) - ctrl.offset_point(&behind)) / (2.0 * h);
+            prop_assert!((fd - moved).amax() < 1e-6 * (1.0 + moved.amax()));
+        }
+    }
+}
