@@ -48,7 +48,7 @@ pub(crate) fn run(out: &mut dyn Write, arg: &str, options: &Options) -> Result<(
     };
     let (summary, dir) = match result {
         Ok(done) => done,
-        Err(source @ SimError::NonFinite { .. }) => {
+        Err(source @ (SimError::NonFinite { .. } | SimError::Diverged { .. })) => {
             // The figures of the rows logged before the failure show where it
             // went wrong; they are a best effort next to the real error.
             if let Some(figures) = &figures {
