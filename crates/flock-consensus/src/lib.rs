@@ -34,6 +34,17 @@
 //! Every routine here is `O(n + links)`, takes slices and writes into slices:
 //! nothing allocates per call. The crate knows nothing about vehicles.
 //!
+//! **Message networks** ([`network`], SCENARIOS.md "Networks"). The
+//! exchange above assumes every agent sees its neighbours' current values. A
+//! [`MessageNetwork`] turns it into a message exchange — switching graphs,
+//! agents leaving and joining, range-limited links, delays (neighbours' values
+//! late, or the classic uniform `ẋ = −L_W x(t − τ)`, whose delay margin on an
+//! undirected graph is `τ* = π / (2 λ_max(L_W))`), hold or extrapolation on
+//! receipt, seeded independent per-link loss ([`link_draw`]) and
+//! event-triggered sending — and reduces bit for bit to the perfect exchange
+//! when none of it is used. It needs positions only for the range, and
+//! nothing else of the vehicles.
+//!
 //! # Symbols
 //!
 //! | maths | code |
@@ -42,6 +53,8 @@
 //! | `v_f` | `v_f` / [`SpeedConsensus::formation_speed`] |
 //! | `v_d,i`, `v̇_d,i` | [`SpeedConsensus::assign`], [`speed_assignment`] |
 //! | `−L_W x` | [`agreement_rate`] |
+//! | `D = round(τ/dt)`, `loss`, `c0 + c1 e^{−α t}` | [`NetworkConfig`], [`EventTrigger`] |
+//! | `Σ_j w_ij (γ̃_ij − γ_i)` over messages | [`MessageNetwork::exchange`], [`MessageNetwork::disagreement`] |
 //!
 //! # Example
 //!
@@ -68,8 +81,15 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod network;
+mod random;
+
 pub use flock_graph::Graph;
 use flock_graph::GraphError;
+pub use network::{
+    DelayMode, EventTrigger, MessageNetwork, NetworkConfig, Presence, Receive, Switch,
+};
+pub use random::{SplitMix64, link_draw, mix64, unit_interval};
 
 /// Errors of the consensus routines.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -96,6 +116,49 @@ pub enum ConsensusError {
         /// The offending speed.
         v_f: f64,
     },
+    /// A loss probability outside `[0, 1]`.
+    #[error("loss probability {loss} is invalid: it must be in [0, 1]")]
+    InvalidLoss {
+        /// The offending probability.
+        loss: f64,
+    },
+    /// A non-finite or non-positive communication range.
+    #[error("range {range} is invalid: it must be finite and positive")]
+    InvalidRange {
+        /// The offending range.
+        range: f64,
+    },
+    /// Event-trigger parameters out of their domain.
+    #[error(
+        "event trigger c0 = {c0}, c1 = {c1}, alpha = {alpha} is invalid: c0 and alpha must be positive, c1 non-negative, all finite"
+    )]
+    InvalidEvents {
+        /// The floor.
+        c0: f64,
+        /// The initial excess.
+        c1: f64,
+        /// The decay rate.
+        alpha: f64,
+    },
+    /// A switch graph over another number of agents.
+    #[error("a switch graph has {graph} agents, expected {n}")]
+    GraphSize {
+        /// Agents of the switch graph.
+        graph: usize,
+        /// Agents of the network.
+        n: usize,
+    },
+    /// An exchange step out of order.
+    #[error("exchange at step {step} out of order: expected step {expected}")]
+    StepOrder {
+        /// The step given.
+        step: usize,
+        /// The step expected.
+        expected: usize,
+    },
+    /// A range-limited network was not given positions.
+    #[error("a range-limited network needs the agents' positions")]
+    MissingPositions,
     /// An error of the underlying graph.
     #[error(transparent)]
     Graph(#[from] GraphError),
