@@ -1,0 +1,87 @@
+//! Cost of the safety layer per agent-step: the grid rebuild, the filter of every
+//! agent (rebuild included: what a step with the layer adds), and the separation
+//! metrics, at 1,000 and 100,000 agents.
+#![allow(missing_docs, clippy::unwrap_used, clippy::print_stderr)]
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use flock_safety::{Filtered, NeighbourGrid, SafetyLayer, SafetyParams, StepMetrics};
+use nalgebra::Vector3;
+
+/// d_safe 1 m, α 2 /s, speeds ≤ 2 m/s: interaction radius 2 + √5 = 4.24 m.
+fn params() -> SafetyParams {
+    SafetyParams {
+        swerve: 0.5,
+        ..SafetyParams::new(1.0, 2.0, 2.0).unwrap()
+    }
+}
+
+/// `n` agents uniformly in a slab 25 m thick at density 0.025 /m³ (mean spacing
+/// 3.4 m, ~8 neighbours within the radius), with velocities up to ~1.7 m/s. A
+/// fixed linear congruential sequence: the same flock every run.
+fn flock(n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let side = (n as f64 / (0.025 * 25.0)).sqrt();
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut positions = Vec::with_capacity(n);
+    let mut velocities = Vec::with_capacity(n);
+    for _ in 0..n {
+        positions.push(Vector3::new(
+            side * next(),
+            side * next(),
+            -5.0 - 25.0 * next(),
+        ));
+        velocities.push(Vector3::new(next() - 0.5, next() - 0.5, 0.2 * (next() - 0.5)) * 2.0);
+    }
+    (positions, velocities)
+}
+
+fn safety(c: &mut Criterion) {
+    let mut group = c.benchmark_group("safety");
+    group
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(4));
+    for n in [1_000usize, 100_000] {
+        let (positions, velocities) = flock(n);
+        group.throughput(Throughput::Elements(n as u64));
+
+        let mut grid = NeighbourGrid::new(params().radius).unwrap();
+        grid.rebuild(&positions).unwrap();
+        group.bench_with_input(BenchmarkId::new("grid_rebuild", n), &positions, |b, p| {
+            b.iter(|| grid.rebuild(black_box(p)).unwrap())
+        });
+
+        let mut layer = SafetyLayer::new(params()).unwrap();
+        let mut out = vec![Filtered::unchanged(Vector3::zeros()); n];
+        layer.filter_all(&positions, &velocities, &mut out).unwrap();
+        let active = out.iter().filter(|f| f.is_active()).count();
+        let qp = out
+            .iter()
+            .filter(|f| matches!(f.status, flock_safety::FilterStatus::Solved(_)))
+            .count();
+        eprintln!("n = {n}: {active} agents with an active filter, {qp} of them by the QP");
+        group.bench_with_input(BenchmarkId::new("layer_step", n), &n, |b, _| {
+            b.iter(|| {
+                layer
+                    .filter_all(black_box(&positions), &velocities, &mut out)
+                    .unwrap()
+            })
+        });
+
+        group.bench_with_input(BenchmarkId::new("metrics", n), &n, |b, _| {
+            b.iter(|| black_box(StepMetrics::measure(layer.grid(), 1.0)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, safety);
+criterion_main!(benches);

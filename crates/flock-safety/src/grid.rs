@@ -1,0 +1,490 @@
+//! Uniform-grid neighbour search, rebuilt every step in O(n).
+
+use nalgebra::Vector3;
+
+use crate::error::SafetyError;
+
+/// Cell side over the radius: 1 + 2⁻²⁰.
+const CELL_MARGIN: f64 = 1.0 + 1.0 / 1_048_576.0;
+
+/// Agents bucketed in a uniform grid of cubic cells of side `radius` (times `1 + 2⁻²⁰`, against rounding), for
+/// finding every pair closer than `radius` in O(n) (for bounded density)
+/// instead of O(n²).
+///
+/// **Layout.** [`NeighbourGrid::rebuild`] takes the bounding box of the
+/// finite positions, cuts it into cells of side `radius`, and maps cell
+/// `(cx, cy, cz)` (counted from the box's corner) to bucket
+/// `(cx mod Pₓ) + Pₓ ((cy mod P_y) + P_y (cz mod P_z))`. The periods `P` are
+/// the box's extent in cells when that grid has at most `max(2n, 27)` cells
+/// (a dense grid: one cell per bucket), otherwise they are halved, largest
+/// first, down to at least 3 (a grid folded onto a torus: far-apart cells
+/// share buckets, which only adds candidates that the distance test rejects).
+/// Because every period is at least 3, the 27 cells around any cell land in
+/// 27 different buckets, so no pair is visited twice. A counting sort by
+/// bucket (stable: agent order within a bucket) fills one flat array of
+/// `(index, position)`; the buffers keep their capacity, so after the first
+/// step a rebuild allocates nothing.
+///
+/// **Queries.** Every pair closer than `radius` lies in neighbouring cells,
+/// so [`NeighbourGrid::for_each_neighbour`] scans the 27 cells around the
+/// agent's and tests the distance: `|p_i − p_j|² ≤ radius²`. Agents with a
+/// non-finite coordinate are left out of the grid: they have no neighbours
+/// and are nobody's neighbour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NeighbourGrid {
+    radius: f64,
+    inv_cell: f64,
+    /// Bounding-box corner of the finite positions.
+    origin: Vector3<f64>,
+    /// Extent of the box in cells, per axis.
+    extent: [usize; 3],
+    /// Bucket periods per axis (each ≥ 3).
+    period: [usize; 3],
+    /// Per agent: its cell, or `None` for a non-finite position.
+    cells: Vec<Option<[usize; 3]>>,
+    /// `starts[b]..starts[b + 1]` are bucket `b`'s slots in `entries`.
+    starts: Vec<u32>,
+    /// `(agent, position)` sorted by bucket.
+    entries: Vec<(u32, Vector3<f64>)>,
+    /// Agent positions in agent order.
+    positions: Vec<Vector3<f64>>,
+}
+
+impl NeighbourGrid {
+    /// An empty grid for the interaction radius `radius` (m, positive,
+    /// finite): the cell side, and the largest distance the queries report.
+    ///
+    /// # Errors
+    /// [`SafetyError::NotPositive`].
+    pub fn new(radius: f64) -> Result<Self, SafetyError> {
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(SafetyError::NotPositive {
+                key: "radius",
+                value: radius,
+            });
+        }
+        Ok(Self {
+            radius,
+            // Cells a hair wider than the radius, so that rounding in the cell
+            // and distance computations can never put a pair with computed
+            // distance ≤ radius two cells apart (for coordinates below ~1e9 radii).
+            inv_cell: 1.0 / (radius * CELL_MARGIN),
+            origin: Vector3::zeros(),
+            extent: [0; 3],
+            period: [3; 3],
+            cells: Vec::new(),
+            starts: Vec::new(),
+            entries: Vec::new(),
+            positions: Vec::new(),
+        })
+    }
+
+    /// The interaction radius (m), which is also the cell side.
+    #[inline]
+    #[must_use]
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// The number of agents of the last rebuild.
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Whether the last rebuild had no agents.
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// Agent `i`'s position at the last rebuild.
+    ///
+    /// # Panics
+    /// If `i` is out of range (an indexing bug of the caller, not user input).
+    #[inline]
+    #[must_use]
+    pub fn position(&self, i: usize) -> Vector3<f64> {
+        self.positions[i]
+    }
+
+    /// The number of buckets (`Pₓ P_y P_z`) of the last rebuild.
+    #[inline]
+    #[must_use]
+    pub fn buckets(&self) -> usize {
+        self.period.iter().product()
+    }
+
+    /// Re-buckets the agents at `positions` (agent `i` at `positions[i]`), in
+    /// O(n); no allocation once the buffers have grown to the flock's size.
+    ///
+    /// # Errors
+    /// [`SafetyError::TooManyAgents`] beyond `u32::MAX − 1` agents.
+    pub fn rebuild(&mut self, positions: &[Vector3<f64>]) -> Result<(), SafetyError> {
+        let n = positions.len();
+        if n >= u32::MAX as usize {
+            return Err(SafetyError::TooManyAgents(n));
+        }
+        self.positions.clear();
+        self.positions.extend_from_slice(positions);
+
+        // Bounding box of the finite positions.
+        let finite = |p: &Vector3<f64>| p.iter().all(|c| c.is_finite());
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for p in positions.iter().filter(|p| finite(p)) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if lo.x > hi.x {
+            // No finite position at all.
+            lo = Vector3::zeros();
+            hi = Vector3::zeros();
+        }
+        self.origin = lo;
+        for axis in 0..3 {
+            // Cells spanned, saturating for absurd spreads (the fold below
+            // brings the periods down anyway).
+            let span = ((hi[axis] - lo[axis]) * self.inv_cell).floor();
+            self.extent[axis] = if span < 1e15 {
+                span as usize + 1
+            } else {
+                1 << 50
+            };
+        }
+        self.period = fold_periods(self.extent, (2 * n).max(27));
+        let buckets = self.buckets();
+
+        // Cell of each agent, then a counting sort by bucket.
+        self.cells.clear();
+        self.starts.clear();
+        self.starts.resize(buckets + 1, 0);
+        for p in positions {
+            let cell = finite(p).then(|| self.cell_of(p));
+            if let Some(c) = cell {
+                let b = self.bucket(c);
+                self.starts[b + 1] += 1;
+            }
+            self.cells.push(cell);
+        }
+        for b in 0..buckets {
+            self.starts[b + 1] += self.starts[b];
+        }
+        let filled = self.starts[buckets] as usize;
+        self.entries.clear();
+        self.entries.resize(filled, (u32::MAX, Vector3::zeros()));
+        // `starts[b]` is used as the insertion cursor of bucket b, then restored.
+        for (i, (cell, p)) in self.cells.iter().zip(positions).enumerate() {
+            if let Some(c) = cell {
+                let b = self.bucket(*c);
+                let slot = self.starts[b] as usize;
+                self.entries[slot] = (i as u32, *p);
+                self.starts[b] += 1;
+            }
+        }
+        for b in (1..=buckets).rev() {
+            self.starts[b] = self.starts[b - 1];
+        }
+        self.starts[0] = 0;
+        Ok(())
+    }
+
+    /// The cell of a finite point (clamped into the box).
+    #[inline]
+    fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
+        let mut cell = [0; 3];
+        for axis in 0..3 {
+            let c = ((p[axis] - self.origin[axis]) * self.inv_cell).floor();
+            // Negative (outside the box) saturates to 0 and NaN to 0; both are
+            // handled by the callers' range checks.
+            cell[axis] = (c.max(0.0) as usize).min(self.extent[axis] - 1);
+        }
+        cell
+    }
+
+    #[inline]
+    fn bucket(&self, cell: [usize; 3]) -> usize {
+        let [px, py, pz] = self.period;
+        cell[0] % px + px * (cell[1] % py + py * (cell[2] % pz))
+    }
+
+    /// Calls `f(j, p_j, |p_i − p_j|²)` for every agent `j ≠ i` with
+    /// `|p_i − p_j| ≤ radius`, in a deterministic order (by bucket, then agent
+    /// index). Nothing for an agent with a non-finite position.
+    #[inline]
+    pub fn for_each_neighbour(&self, i: usize, mut f: impl FnMut(usize, Vector3<f64>, f64)) {
+        let Some(cell) = self.cells.get(i).copied().flatten() else {
+            return;
+        };
+        let p = self.positions[i];
+        self.scan(cell, &p, |j, q, d2| {
+            if j != i {
+                f(j, q, d2);
+            }
+        });
+    }
+
+    /// Calls `f(j, p_j, |p − p_j|²)` for every agent within `radius` of the
+    /// point `p` (which need not be an agent).
+    pub fn for_each_near(&self, p: &Vector3<f64>, f: impl FnMut(usize, Vector3<f64>, f64)) {
+        if !p.iter().all(|c| c.is_finite()) || self.entries.is_empty() {
+            return;
+        }
+        // A point outside the box still has neighbours in the boundary cells;
+        // any cell beyond the box's first layer outside is empty.
+        let mut cell = [0; 3];
+        for axis in 0..3 {
+            let c = ((p[axis] - self.origin[axis]) * self.inv_cell).floor();
+            if c < -1.0 || c > self.extent[axis] as f64 {
+                return;
+            }
+            // Shifted by one so the layer just outside the box is representable.
+            cell[axis] = (c + 1.0) as usize;
+        }
+        self.scan_shifted(cell, p, f);
+    }
+
+    /// Calls `f(i, j, |p_i − p_j|²)` once for every pair `i < j` with
+    /// `|p_i − p_j| ≤ radius`.
+    pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize, f64)) {
+        for i in 0..self.positions.len() {
+            self.for_each_neighbour(i, |j, _, d2| {
+                if j > i {
+                    f(i, j, d2);
+                }
+            });
+        }
+    }
+
+    /// The 27 cells around `cell` (an agent's cell, inside the box).
+    #[inline]
+    fn scan(&self, cell: [usize; 3], p: &Vector3<f64>, f: impl FnMut(usize, Vector3<f64>, f64)) {
+        self.scan_shifted([cell[0] + 1, cell[1] + 1, cell[2] + 1], p, f);
+    }
+
+    /// The 27 cells around the cell `shifted − (1, 1, 1)`, skipping those
+    /// outside the box.
+    #[inline]
+    fn scan_shifted(
+        &self,
+        shifted: [usize; 3],
+        p: &Vector3<f64>,
+        mut f: impl FnMut(usize, Vector3<f64>, f64),
+    ) {
+        let r2 = self.radius * self.radius;
+        // Cells (shifted − 1) + d − 1 for d ∈ {0, 1, 2}, i.e. shifted − 2 + d, kept
+        // when in 0..extent.
+        let range = |axis: usize| {
+            let lo = shifted[axis].saturating_sub(2);
+            let hi = (shifted[axis] + 1).min(self.extent[axis]);
+            lo..hi
+        };
+        for cz in range(2) {
+            for cy in range(1) {
+                for cx in range(0) {
+                    let b = self.bucket([cx, cy, cz]);
+                    let (start, end) = (self.starts[b] as usize, self.starts[b + 1] as usize);
+                    for &(j, q) in &self.entries[start..end] {
+                        let d2 = (q - p).norm_squared();
+                        if d2 <= r2 {
+                            f(j as usize, q, d2);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Bucket periods: the extents if their product fits the budget, else the
+/// largest halved (rounding up, never below 3) until it does.
+fn fold_periods(extent: [usize; 3], budget: usize) -> [usize; 3] {
+    let mut period = extent.map(|e| e.max(3));
+    let product = |p: &[usize; 3]| p.iter().fold(1usize, |acc, &x| acc.saturating_mul(x));
+    while product(&period) > budget {
+        let (axis, _) = period
+            .iter()
+            .enumerate()
+            .max_by_key(|&(_, &p)| p)
+            .unwrap_or((0, &3));
+        if period[axis] <= 3 {
+            break;
+        }
+        period[axis] = period[axis].div_ceil(2).max(3);
+    }
+    period
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute_pairs(positions: &[Vector3<f64>], radius: f64) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        for i in 0..positions.len() {
+            for j in i + 1..positions.len() {
+                if (positions[i] - positions[j]).norm_squared() <= radius * radius {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        pairs
+    }
+
+    fn grid_pairs(grid: &NeighbourGrid) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        grid.for_each_pair(|i, j, d2| {
+            assert!((d2 - (grid.position(i) - grid.position(j)).norm_squared()).abs() == 0.0);
+            pairs.push((i, j));
+        });
+        pairs.sort_unstable();
+        pairs
+    }
+
+    #[test]
+    fn validation_and_empty() {
+        assert!(NeighbourGrid::new(0.0).is_err());
+        assert!(NeighbourGrid::new(f64::NAN).is_err());
+        let mut grid = NeighbourGrid::new(1.0).unwrap();
+        grid.rebuild(&[]).unwrap();
+        assert!(grid.is_empty());
+        grid.for_each_pair(|_, _, _| unreachable!());
+        grid.for_each_near(&Vector3::zeros(), |_, _, _| unreachable!());
+    }
+
+    #[test]
+    fn periods_fold_to_the_budget_and_stay_at_least_three() {
+        assert_eq!(fold_periods([10, 10, 1], 300), [10, 10, 3]);
+        // 300 > 200: the largest (last of equals) halves.
+        assert_eq!(fold_periods([10, 10, 1], 200), [10, 5, 3]);
+        assert_eq!(fold_periods([1000, 10, 1], 200), [8, 5, 3]);
+        let p = fold_periods([1 << 50, 1 << 50, 1 << 50], 2 * 100_000);
+        assert!(p.iter().all(|&x| x >= 3));
+        assert!(p.iter().product::<usize>() <= 200_000);
+        assert_eq!(fold_periods([1, 1, 1], 27), [3, 3, 3]);
+    }
+
+    #[test]
+    fn non_finite_agents_are_left_out() {
+        let mut grid = NeighbourGrid::new(1.0).unwrap();
+        let positions = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            Vector3::new(0.5, 0.0, 0.0),
+            Vector3::new(f64::INFINITY, 0.0, 0.0),
+        ];
+        grid.rebuild(&positions).unwrap();
+        assert_eq!(grid_pairs(&grid), vec![(0, 2)]);
+        grid.for_each_neighbour(1, |_, _, _| unreachable!());
+    }
+
+    #[test]
+    fn spread_out_flock_folds_without_losing_pairs() {
+        // Clusters 1e6 m apart: the torus folds them onto shared buckets.
+        let mut positions = Vec::new();
+        for c in 0..50 {
+            let centre = Vector3::new(1e6 * c as f64, -3e5 * c as f64, 10.0 * c as f64);
+            for k in 0..6 {
+                let a = k as f64;
+                positions.push(centre + Vector3::new(0.3 * a, 0.2 * a.sin(), -0.1 * a));
+            }
+        }
+        let mut grid = NeighbourGrid::new(1.0).unwrap();
+        grid.rebuild(&positions).unwrap();
+        assert!(grid.buckets() <= 2 * positions.len());
+        assert_eq!(grid_pairs(&grid), brute_pairs(&positions, 1.0));
+    }
+
+    #[test]
+    fn rebuild_reuses_buffers() {
+        let mut grid = NeighbourGrid::new(2.0).unwrap();
+        let positions: Vec<_> = (0..1000)
+            .map(|i| Vector3::new((i % 37) as f64, (i / 37) as f64 * 0.7, 0.0))
+            .collect();
+        grid.rebuild(&positions).unwrap();
+        let capacity = (
+            grid.entries.capacity(),
+            grid.starts.capacity(),
+            grid.cells.capacity(),
+        );
+        let shifted: Vec<_> = positions
+            .iter()
+            .map(|p| p + Vector3::new(0.3, -0.2, 0.1))
+            .collect();
+        grid.rebuild(&shifted).unwrap();
+        assert_eq!(
+            capacity,
+            (
+                grid.entries.capacity(),
+                grid.starts.capacity(),
+                grid.cells.capacity()
+            )
+        );
+        let (g, b) = (grid_pairs(&grid), brute_pairs(&shifted, 2.0));
+        let missing: Vec<_> = b.iter().filter(|p| !g.contains(p)).take(5).collect();
+        let extra: Vec<_> = g.iter().filter(|p| !b.contains(p)).take(5).collect();
+        assert!(
+            missing.is_empty() && extra.is_empty(),
+            "missing {missing:?} extra {extra:?} {} {}",
+            g.len(),
+            b.len()
+        );
+    }
+
+    fn cloud() -> impl Strategy<Value = (Vec<Vector3<f64>>, f64)> {
+        (
+            prop::collection::vec(prop::array::uniform3(-20.0f64..20.0), 0..300),
+            0.1f64..8.0,
+            prop::array::uniform3(0.05f64..1.0),
+        )
+            .prop_map(|(points, radius, squash)| {
+                // Squashed clouds (planar, linear) exercise thin boxes.
+                let positions = points
+                    .into_iter()
+                    .map(|p| Vector3::new(p[0] * squash[0], p[1] * squash[1], p[2] * squash[2]))
+                    .collect();
+                (positions, radius)
+            })
+    }
+
+    proptest! {
+        /// The grid finds exactly the pairs the O(n²) search finds, each once.
+        #[test]
+        fn pairs_match_brute_force((positions, radius) in cloud()) {
+            let mut grid = NeighbourGrid::new(radius).unwrap();
+            grid.rebuild(&positions).unwrap();
+            prop_assert_eq!(grid_pairs(&grid), brute_pairs(&positions, radius));
+            // Per agent, too (symmetric, no self, no duplicates).
+            for i in 0..positions.len() {
+                let mut mine = Vec::new();
+                grid.for_each_neighbour(i, |j, q, _| { assert_eq!(q, positions[j]); mine.push(j) });
+                mine.sort_unstable();
+                let expected: Vec<usize> = (0..positions.len())
+                    .filter(|&j| j != i && (positions[i] - positions[j]).norm_squared() <= radius * radius)
+                    .collect();
+                prop_assert_eq!(mine, expected);
+            }
+        }
+
+        /// Point queries, also from outside the bounding box.
+        #[test]
+        fn point_queries_match_brute_force(
+            (positions, radius) in cloud(),
+            probe in prop::array::uniform3(-30.0f64..30.0),
+        ) {
+            let mut grid = NeighbourGrid::new(radius).unwrap();
+            grid.rebuild(&positions).unwrap();
+            let p = Vector3::from(probe);
+            let mut found = Vec::new();
+            grid.for_each_near(&p, |j, _, _| found.push(j));
+            found.sort_unstable();
+            let expected: Vec<usize> = (0..positions.len())
+                .filter(|&j| (positions[j] - p).norm_squared() <= radius * radius)
+                .collect();
+            prop_assert_eq!(found, expected);
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! A collision-avoidance safety layer: control-barrier-function filter of the path-following
+//! laws' virtual velocity, uniform-grid neighbour search and separation metrics.
+//!
+//! The thesis lists "collision avoidance with the ground, other drones and obstacles" as
+//! future work. This crate keeps every pair of agents at least `d_safe` apart and drones
+//! above a minimum altitude by changing the path-following commands of `flock-control` as
+//! little as possible, and only while a conflict lasts. It is optional: without it the laws
+//! and the thesis results are untouched.
+//!
+//! # Formulation
+//!
+//! **Which signal to filter.** With the quadrotor's inputs `(T, ω)` a distance constraint has
+//! relative degree 3 (thrust sets the acceleration along `−z_B`, the rates turn it). The
+//! backstepping law of MATH.md §4, however, makes the body velocity track a *virtual
+//! velocity* `t₁ v_d − k_e e + δ`, in which position has relative degree 1. So the layer works
+//! at the velocity level, as for single integrators (Ames et al., "Control barrier function
+//! based quadratic programs for safety critical systems", IEEE TAC 2017; Wang, Ames &
+//! Egerstedt, "Safety barrier certificates for collisions-free multirobot systems", IEEE T-RO
+//! 2017), and hands the result to the law as an additive inertial velocity correction `Δ`
+//! ([`QuadrotorController::control_corrected`](flock_control::QuadrotorController::control_corrected),
+//! [`UnicycleController::control_corrected`](flock_control::UnicycleController::control_corrected)).
+//!
+//! **Barriers.** For agents `i`, `j` at controlled points `p_i`, `p_j` (inertial, m) and for
+//! the ground (NED, altitude `−z`):
+//!
+//! ```text
+//! h_ij = |p_i − p_j|² − d_safe²,          h_g = −z_i − z_min
+//! ```
+//!
+//! Safety (`h ≥ 0` forward invariant) follows from `ḣ ≥ −α h`. With velocities `u`,
+//! `ḣ_ij = 2 (p_i − p_j)ᵀ (u_i − u_j)`.
+//!
+//! **Decentralised split** (the reciprocal safety barrier certificates of Wang, Ames &
+//! Egerstedt 2017; Borrmann et al., "Control barrier certificates for safe swarm behavior",
+//! ADHS 2015). Agent `i` may use only the share `s` (½) of each pair's margin `α h_ij`:
+//! `2 (p_i − p_j)ᵀ u_i ≥ −s α h_ij`. When `j` does the same, the two add up to
+//! `ḣ_ij ≥ −α h_ij` whatever either nominal velocity is, and no neighbour velocities are
+//! needed; stopping (`u_i = 0`) is always feasible while `h ≥ 0`, so the per-agent problem
+//! cannot become infeasible in a crowd. A non-cooperative neighbour (an obstacle, a vehicle
+//! without the layer, velocity `v_j`) leaves the whole constraint to `i`:
+//! `2 (p_i − p_j)ᵀ (u_i − v_j) ≥ −α h_ij`. Agent `i` solves, over its correction `Δ = u_i − û_i`,
+//!
+//! ```text
+//! min |Δ|²   s.t.   2 (p_i − p_j)ᵀ (û_i + Δ) ≥ −s α h_ij    for every neighbour j within R
+//!                   −(û_z + Δ_z) ≥ −α_g h_g                (ground barrier, drones)
+//! ```
+//!
+//! * nothing violated at `Δ = 0` → `û` is returned **unchanged** (bit for bit), the law runs
+//!   as without the layer ([`FilterStatus::Nominal`]);
+//! * one violated constraint `aᵀΔ ≥ c` → the closed form `Δ = a c / |a|²`, kept if it
+//!   satisfies the others ([`FilterStatus::ClosedForm`]);
+//! * otherwise Hildreth's method (dual coordinate ascent, i.e. Dykstra's projections onto
+//!   half-spaces), at most [`SafetyParams::max_sweeps`] sweeps over at most
+//!   [`MAX_CONSTRAINTS`] constraints held on the stack: no allocation per call.
+//!
+//! **Interaction radius.** With speeds `|û_i| ≤ V`, a neighbour farther than
+//! `R = V/a + √((V/a)² + d_safe²)`, `a = s α`, cannot make its constraint active
+//! ([`SafetyParams::radius_for`]), so only neighbours within `R` are considered, found with a
+//! [`NeighbourGrid`] (cells of side `R`, rebuilt in O(n) every step; no O(n²) at 100,000
+//! agents).
+//!
+//! # Handing the filtered velocity to the laws
+//!
+//! **Unicycle** (kinematic). The law assigns the velocity of its offset point `p + R ε`
+//! directly: nominal `û = p_d' v_d − R K_e e` =
+//! [`offset_point_velocity`](flock_control::UnicycleController::offset_point_velocity) of the
+//! unsaturated law output, controlled point
+//! [`offset_point`](flock_control::UnicycleController::offset_point). Pass `Δ` to
+//! `control_corrected`: the offset point then moves at `û + Δ` exactly (before saturation).
+//! The vehicle centre is `|ε|` from its offset point: add `2|ε|` to the safe distance of the
+//! centres.
+//!
+//! **Quadrotor.** The law tracks its virtual velocity through the backstepping error
+//! `Φ̇ = −e − k_Φ Φ + …`, so a *jump* of the virtual velocity is followed only at the rate
+//! `k_Φ` (0.1 /s for the thesis). The layer therefore works on the actual velocity and
+//! shapes the correction:
+//!
+//! ```text
+//! û_i = R_i v_i − Δ_i                         (free velocity: actual minus current correction)
+//! Δ*_i = filter(p_i, û_i, {p_j})               (this crate)
+//! Δ̇_i = λ (Δ*_i − Δ_i),   law: control_corrected(…, (Δ_i, Δ̇_i)),   Δ_i ← Δ_i + dt Δ̇_i
+//! ```
+//!
+//! ([`CorrectionShaper`]). With `Δ̇` fed through `h₀`, `ṗ = p_d' v_d − k_e (p − p_d) + R (δ + Φ') + Δ`:
+//! the correction reaches the velocity at the rate `λ` instead of `k_Φ`. The barrier then
+//! holds up to that lag and the limits on thrust and rates (a margin in `d_safe` or a smaller
+//! `α` absorbs them; the tests measure it). When the conflict is over, `Δ* = 0`, `Δ` decays
+//! and snaps to zero, and the law is the thesis law again; along the way its Lyapunov
+//! derivative carries the extra term `eᵀRᵀΔ` only (see `control_corrected`).
+//!
+//! # Metrics
+//!
+//! [`StepMetrics::measure`] gives the minimum pairwise distance of a step and the number of
+//! pairs closer than `d_safe` from the grid; [`SafetySummary`] accumulates a run (minimum
+//! over the run, violating steps, violating pair-steps).
+//!
+//! # Symbols
+//!
+//! | maths | code |
+//! |---|---|
+//! | `d_safe`, `α`, `s`, `R` | [`SafetyParams`]`::{d_safe, alpha, share, radius}` |
+//! | `z_min`, `α_g` | [`GroundBarrier`]`::{min_altitude, alpha}` |
+//! | `û_i` | the `nominal` argument |
+//! | `v_j` (obstacles) | [`Neighbour::velocity`] |
+//! | `Δ`, `u = û + Δ` | [`Filtered::correction`], [`Filtered::velocity`] |
+//! | `h_ij` | [`SafetyFilter::pair_barrier`] |
+//! | `λ` | [`CorrectionShaper::rate`] |
+//!
+//! # Example
+//!
+//! Two agents 2 m apart closing at 2 m/s with `d_safe = 1 m`, `α = 1 /s`: each may use half
+//! of the margin `α h`, and together they satisfy `ḣ = −α h` exactly.
+//!
+//! ```
+//! use flock_safety::{FilterStatus, SafetyLayer, SafetyParams, StepMetrics};
+//! use nalgebra::Vector3;
+//!
+//! # fn main() -> Result<(), flock_safety::SafetyError> {
+//! let params = SafetyParams::new(1.0, 1.0, 2.0)?; // d_safe, α, largest speed
+//! let mut layer = SafetyLayer::new(params)?;
+//! let positions = [Vector3::new(0.0, 0.0, -5.0), Vector3::new(2.0, 0.0, -5.0)];
+//! let nominal = [Vector3::new(1.0, 0.0, 0.0), Vector3::new(-1.0, 0.0, 0.0)];
+//! layer.update(&positions)?;
+//! let a = layer.filter_agent(0, nominal[0]);
+//! let b = layer.filter_agent(1, nominal[1]);
+//! assert_eq!(a.status, FilterStatus::ClosedForm);
+//! // h = 4 − 1 = 3; ḣ = 2 (p₀ − p₁)ᵀ(u₀ − u₁) = −3 = −α h.
+//! let h_dot = 2.0 * (positions[0] - positions[1]).dot(&(a.velocity - b.velocity));
+//! assert!((h_dot + 3.0).abs() < 1e-12);
+//! // Far apart, nothing changes.
+//! layer.update(&[positions[0], Vector3::new(50.0, 0.0, -5.0)])?;
+//! assert_eq!(layer.filter_agent(0, nominal[0]).velocity, nominal[0]);
+//! let metrics: StepMetrics = layer.metrics();
+//! assert_eq!(metrics.violations, 0);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! The closed-loop tests in `tests/` fly the thesis quadrotor law through this layer (two
+//! drones head-on) and, since this is the first crate that depends on both the plant and the
+//! laws, also check the opt-in physics of `flock-dynamics` under the unchanged law.
+
+mod error;
+mod filter;
+mod grid;
+mod layer;
+mod metrics;
+mod shaper;
+
+pub use error::SafetyError;
+pub use filter::{
+    FilterStatus, Filtered, GroundBarrier, MAX_CONSTRAINTS, Neighbour, SafetyFilter, SafetyParams,
+};
+pub use grid::NeighbourGrid;
+pub use layer::SafetyLayer;
+pub use metrics::{SafetySummary, StepMetrics};
+pub use shaper::CorrectionShaper;
