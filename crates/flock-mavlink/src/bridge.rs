@@ -1703,17 +1703,19 @@ impl Bridge {
         let out = self
             .controller
             .control(state, &a.path, a.gamma, a.gamma_dot, speed);
+        // The law's own output must be finite: saturation would turn ±∞ into a
+        // plausible limit value.
         let u = self.limits.saturate(out.input);
-        let finite = u.thrust.is_finite()
-            && u.omega.iter().all(|w| w.is_finite())
+        let finite = out.input.thrust.is_finite()
+            && out.input.omega.iter().all(|w| w.is_finite())
             && out.gamma_ddot.is_finite()
             && a.gamma.is_finite()
             && a.gamma_dot.is_finite();
         if !finite {
             return Err(Fault::NonFiniteCommand {
                 agent: a.number(),
-                thrust: u.thrust,
-                rates: [u.omega.x, u.omega.y, u.omega.z],
+                thrust: out.input.thrust,
+                rates: [out.input.omega.x, out.input.omega.y, out.input.omega.z],
                 gamma: a.gamma,
                 gamma_dot: a.gamma_dot,
             });

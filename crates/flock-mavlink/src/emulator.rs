@@ -361,6 +361,29 @@ impl Emulator {
         self.change_mode(custom_mode);
     }
 
+    /// What a pilot's arming switch does: arms or disarms and announces it.
+    pub fn set_armed(&mut self, armed: bool) {
+        if armed != self.armed {
+            self.armed = armed;
+            if !armed {
+                self.hold_here();
+            }
+        }
+        self.emit(Stream::Heartbeat);
+    }
+
+    /// Sends `message` to the peer as this vehicle (fault injection: telemetry
+    /// with bad values).
+    pub fn send_message(&mut self, message: &MavMessage) {
+        let _ = self.link.send(message);
+    }
+
+    /// Sends raw bytes to the peer from the vehicle's socket (fault injection:
+    /// garbage that the bridge cannot tell from its vehicle by address).
+    pub fn send_raw(&mut self, bytes: &[u8]) {
+        let _ = self.link.send_raw(bytes);
+    }
+
     /// Sends every stream now (a HEARTBEAT, the position and the attitude).
     pub fn send_telemetry(&mut self) {
         self.emit(Stream::Heartbeat);

@@ -227,6 +227,15 @@ impl Link {
         Ok(true)
     }
 
+    /// Sends `bytes` as they are to the peer; `Ok(false)` when there is none.
+    pub(crate) fn send_raw(&mut self, bytes: &[u8]) -> io::Result<bool> {
+        let Some(peer) = self.peer else {
+            return Ok(false);
+        };
+        self.socket.send_to(bytes, peer)?;
+        Ok(true)
+    }
+
     /// The next datagram waiting, if any. Datagrams from anyone but a fixed peer
     /// are returned too (the caller counts them as foreign); for a `udpin` link
     /// the first sender of a CRC-valid frame becomes the peer.

@@ -15,8 +15,13 @@ use flock_mavlink::{
 use flock_sim::Scenario;
 use nalgebra::Vector3;
 
-/// Wall-clock bound on every wait for a datagram in lock step.
-pub(crate) const WAIT: Duration = Duration::from_millis(20);
+/// Wall-clock bound on every wait for a datagram in lock step. Waits end as
+/// soon as the datagram is there; this only bounds a wait for one that never
+/// comes (a fault test), and a generous bound keeps a loaded machine from
+/// cutting a healthy wait short.
+pub(crate) const WAIT: Duration = Duration::from_millis(500);
+/// The bound for fault tests, where silence is expected.
+pub(crate) const SHORT_WAIT: Duration = Duration::from_millis(10);
 
 /// A built-in scenario, its duration set to `seconds`.
 pub(crate) fn scenario(name: &str, seconds: f64) -> Scenario {
@@ -32,6 +37,17 @@ pub(crate) fn flock(
     rate: f64,
     adjust: impl Fn(usize, &mut BridgeConfig),
 ) -> Lockstep {
+    flock_with(scenario, rate, WAIT, |_, _| {}, adjust)
+}
+
+/// As [`flock`], with the wait bound and the emulators' configuration adjustable.
+pub(crate) fn flock_with(
+    scenario: &Scenario,
+    rate: f64,
+    wait: Duration,
+    vehicle: impl Fn(usize, &mut EmulatorConfig),
+    adjust: impl Fn(usize, &mut BridgeConfig),
+) -> Lockstep {
     let n = scenario.agents();
     let sockets: Vec<UdpSocket> = (0..n)
         .map(|_| UdpSocket::bind("127.0.0.1:0").expect("loopback socket"))
@@ -40,8 +56,13 @@ pub(crate) fn flock(
     let mut bridges = Vec::new();
     let mut vehicles = Vec::new();
     for (i, socket) in sockets.into_iter().enumerate() {
-        let emulator =
-            Emulator::new(EmulatorConfig::for_agent(scenario, i, None).unwrap()).unwrap();
+        let mut emulated = EmulatorConfig::for_agent(scenario, i, None).unwrap();
+        // Telemetry at the setpoint rate from the start (the bridge asks for it
+        // anyway), so that no tick waits for telemetry that is not due.
+        emulated.position_rate = rate;
+        emulated.attitude_rate = rate;
+        vehicle(i, &mut emulated);
+        let emulator = Emulator::new(emulated).unwrap();
         let mut config = BridgeConfig::new(vec![VehicleSpec {
             agent: i,
             endpoint: Endpoint::UdpOut(emulator.local_addr()),
@@ -60,7 +81,7 @@ pub(crate) fn flock(
             agent: i,
         });
     }
-    Lockstep::new(bridges, vehicles, rate, WAIT)
+    Lockstep::new(bridges, vehicles, rate, wait)
 }
 
 /// What a flight recorded of one agent at one tick of flight.
