@@ -1,5 +1,7 @@
-//! The built-in scenarios: the six thesis simulations of MATH.md §8 and the
-//! agreement examples of thesis §2.2.4, embedded from `scenarios/*.toml`.
+//! The built-in scenarios: the six thesis simulations of MATH.md §8, the
+//! agreement examples of thesis §2.2.4 and the thesis's six-drone flock over
+//! imperfect networks (SCENARIOS.md "Networks"), embedded from
+//! `scenarios/*.toml`.
 
 use crate::error::ScenarioError;
 use crate::scenario::Scenario;
@@ -25,7 +27,8 @@ macro_rules! builtin {
     };
 }
 
-/// Every built-in scenario, thesis simulations first.
+/// Every built-in scenario: thesis simulations first, then the agreement
+/// examples, then the networks ([`NETWORK_SCENARIOS`]).
 pub const BUILTINS: &[Builtin] = &[
     builtin!(
         "unicycle_pf",
@@ -63,6 +66,30 @@ pub const BUILTINS: &[Builtin] = &[
         "agreement_leader",
         "agreement protocol, figure 2.5(c): one leader"
     ),
+    builtin!(
+        "net_loss30",
+        "six quadrotors, levels graph, 30 % packet loss per link"
+    ),
+    builtin!(
+        "net_switching",
+        "six quadrotors switching between the levels and the complete graph every 5 s"
+    ),
+    builtin!(
+        "net_delay_hold",
+        "six quadrotors, levels graph, 0.2 s delay, last message held"
+    ),
+    builtin!(
+        "net_delay_extrapolate",
+        "six quadrotors, levels graph, 0.2 s delay, messages extrapolated"
+    ),
+    builtin!(
+        "net_events",
+        "six quadrotors, levels graph, event-triggered messages"
+    ),
+    builtin!(
+        "net_leave_join",
+        "six quadrotors, levels graph, drone 3 leaves at 20 s and re-joins at 50 s"
+    ),
 ];
 
 /// The names of the six thesis simulations of MATH.md §8.
@@ -73,6 +100,18 @@ pub const THESIS_SCENARIOS: &[&str] = &[
     "quad_pf",
     "quad_cpf_complete",
     "quad_cpf_levels",
+];
+
+/// The thesis's six-drone flock (`quad_cpf_levels`) over imperfect networks
+/// (SCENARIOS.md "Networks"); `cargo xtask reproduce` writes them to
+/// `docs/reproduction/networks/`.
+pub const NETWORK_SCENARIOS: &[&str] = &[
+    "net_loss30",
+    "net_switching",
+    "net_delay_hold",
+    "net_delay_extrapolate",
+    "net_events",
+    "net_leave_join",
 ];
 
 /// The built-in scenario called `name`.

@@ -1,6 +1,7 @@
 //! Errors of scenario loading and of runs.
 
 use crate::file::Location;
+use flock_consensus::ConsensusError;
 use flock_control::ControlError;
 use flock_dynamics::DynamicsError;
 use flock_graph::GraphError;
@@ -141,9 +142,23 @@ pub enum Invalid {
         /// Agents of the scenario.
         agents: usize,
     },
+    /// A probability outside `[0, 1]` (`[network] loss`).
+    #[error("must be a probability in [0, 1], got {}", num(*value))]
+    NotProbability {
+        /// The value given.
+        value: f64,
+    },
+    /// A `[network]` table in a scenario without a `[formation]`.
+    #[error(
+        "a [network] table needs a [formation] table: it describes how the formation's messages travel"
+    )]
+    NetworkWithoutFormation,
     /// An error of the graph layer.
     #[error(transparent)]
     Graph(#[from] GraphError),
+    /// An error of the message model.
+    #[error(transparent)]
+    Network(#[from] ConsensusError),
     /// An error of the control layer.
     #[error(transparent)]
     Control(#[from] ControlError),
@@ -328,6 +343,10 @@ pub enum SimError {
     /// An observer of the run stopped it.
     #[error("{0}")]
     Observer(String),
+    /// The message exchange refused its inputs (a bug, not a user error:
+    /// scenarios are validated before they run).
+    #[error("network: {0}")]
+    Network(#[from] ConsensusError),
 }
 
 impl SimError {

@@ -28,6 +28,8 @@ pub struct FigureData {
     angles: Vec<Vec<[f64; 3]>>,
     theta: Vec<Vec<f64>>,
     input: Vec<Vec<[f64; 4]>>,
+    /// max − min of γ (integrators: x) over all agents, per logged instant.
+    spread: Vec<f64>,
 }
 
 impl FigureData {
@@ -60,6 +62,7 @@ impl Observer for FigureData {
             self.input = vec![Vec::new(); n];
         }
         self.t.push(sample.time);
+        self.spread.push(spread(sample));
         for (i, row) in sample.rows.iter().take(n).enumerate() {
             self.position[i].push(row.position);
             self.pos_err[i].push(row.pos_err);
@@ -71,6 +74,60 @@ impl Observer for FigureData {
         }
         Ok(())
     }
+}
+
+/// max − min of γ (integrators: x) over every agent of `sample`.
+fn spread(sample: &Sample<'_>) -> f64 {
+    let integrator = sample.vehicle == VehicleKind::Integrator;
+    let (lo, hi) = sample
+        .rows
+        .iter()
+        .map(|r| if integrator { r.position[0] } else { r.gamma })
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if hi >= lo { hi - lo } else { 0.0 }
+}
+
+impl FigureData {
+    /// The logged times and the γ spread (integrators: of x) at each.
+    pub fn spread(&self) -> (&[f64], &[f64]) {
+        (&self.t, &self.spread)
+    }
+
+    /// The logged times and, per plotted agent, γ at each.
+    pub fn gamma(&self) -> (&[f64], &[Vec<f64>]) {
+        (&self.t, &self.gamma)
+    }
+}
+
+/// The γ spread over time of several runs in one figure (log scale), with
+/// the consensus threshold `CONSENSUS_SPREAD` dashed: for comparing networks.
+pub fn spread_figure(title: &str, runs: &[(&str, &FigureData)]) -> Figure {
+    let mut figure = Figure::new(title)
+        .x_label("t [s]")
+        .y_label("max γ − min γ")
+        .log_y(true);
+    let mut end: f64 = 0.0;
+    for (i, (label, data)) in runs.iter().enumerate() {
+        let (t, s) = data.spread();
+        end = end.max(t.last().copied().unwrap_or(0.0));
+        figure = figure.series(
+            Series::new(*label, t.iter().copied().zip(s.iter().copied()).collect())
+                .color(flock_plot::SeriesColor::Palette(i)),
+        );
+    }
+    figure.series(
+        Series::new(
+            format!("consensus: {}", crate::CONSENSUS_SPREAD),
+            vec![
+                (0.0, crate::CONSENSUS_SPREAD),
+                (end, crate::CONSENSUS_SPREAD),
+            ],
+        )
+        .style(SeriesStyle::Dashed)
+        .color(flock_plot::KEY_GREY),
+    )
 }
 
 fn over_time<T>(t: &[f64], series: &[Vec<T>], f: impl Fn(&T) -> f64) -> Vec<Vec<(f64, f64)>> {
@@ -111,7 +168,9 @@ fn sampled<P: flock_control::Path>(
 /// `states.svg` (integrators). Unicycles and quadrotors: `trajectory_top.svg`
 /// (actual against desired, top view), `position_error.svg`. Unicycles also
 /// `speed.svg` and `turn_rate.svg`; quadrotors `trajectory_side.svg`
-/// (altitude `−z` against `x`), `roll.svg` and `pitch.svg`.
+/// (altitude `−z` against `x`), `roll.svg` and `pitch.svg`. Scenarios with
+/// a `[network]` table also `gamma_spread.svg` (the γ spread over time, log
+/// scale; integrators: of x).
 ///
 /// # Errors
 /// [`PlotError`] naming the file that could not be written.
@@ -242,6 +301,12 @@ pub fn write_figures(
             .color(flock_plot::KEY_GREY),
         );
         figures.push(("gamma_dot.svg", gamma_dot));
+    }
+    if scenario.network.is_some() {
+        figures.push((
+            "gamma_spread.svg",
+            spread_figure(&title("γ spread over time"), &[("spread", data)]),
+        ));
     }
     let mut written = Vec::with_capacity(figures.len());
     for (file, figure) in figures {

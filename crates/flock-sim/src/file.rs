@@ -124,6 +124,9 @@ pub struct ScenarioFile {
     /// `[vehicle_params]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle_params: Option<VehicleParamsTable>,
+    /// `[network]` (SCENARIOS.md "Networks"); absent: the perfect network.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkTable>,
     /// `[[agents]]`.
     #[serde(default)]
     pub agents: Vec<AgentTable>,
@@ -217,6 +220,113 @@ pub struct VehicleParamsTable {
     /// Gravity (m/s², default 9.81).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<f64>,
+}
+
+/// `[network] delay_mode = …`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DelayModeKind {
+    /// The neighbours' values are delayed.
+    Neighbours,
+    /// Everyone's values are delayed, the agent's own included.
+    Uniform,
+}
+
+/// `[network] receive = …`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReceiveKind {
+    /// Use kept messages as they are.
+    Hold,
+    /// Advance kept `γ` by the kept `γ̇` times its age.
+    Extrapolate,
+}
+
+/// `[network]`: every key optional (SCENARIOS.md "Networks").
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkTable {
+    /// Delay τ (s), a whole multiple of `dt` (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay: Option<f64>,
+    /// Whose values are delayed (default neighbours).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_mode: Option<DelayModeKind>,
+    /// Hold or extrapolate on receipt (default hold).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub receive: Option<ReceiveKind>,
+    /// Loss probability per message and link (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<f64>,
+    /// Seed of the loss draws (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Event-triggered sending (absent: every step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events: Option<EventsTable>,
+    /// Communication range (m; absent: unlimited).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range: Option<f64>,
+    /// `[[network.switch]]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub switch: Vec<SwitchTable>,
+    /// `[[network.leave]]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub leave: Vec<PresenceTable>,
+    /// `[[network.join]]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub join: Vec<PresenceTable>,
+}
+
+/// `events = { c0 = …, c1 = …, alpha = … }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventsTable {
+    /// Threshold floor.
+    pub c0: f64,
+    /// Initial excess of the threshold.
+    pub c1: f64,
+    /// Decay rate of the excess (1/s).
+    pub alpha: f64,
+}
+
+/// One `[[network.switch]]`: from `at` on, this graph (one source, as in `[formation]`).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwitchTable {
+    /// Time of the switch (s).
+    pub at: f64,
+    /// Named topology.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph: Option<String>,
+    /// Undirected edges, 1-based.
+    #[serde(
+        default,
+        deserialize_with = "agent_pairs",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub edges: Option<Vec<[usize; 2]>>,
+    /// Directed arcs `[i, j]`: i receives from j, 1-based.
+    #[serde(
+        default,
+        deserialize_with = "agent_pairs",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub arcs: Option<Vec<[usize; 2]>>,
+    /// Dense adjacency, row i = whom agent i receives from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adjacency: Option<Vec<Vec<f64>>>,
+}
+
+/// One `[[network.leave]]` or `[[network.join]]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PresenceTable {
+    /// The agent, 1-based.
+    #[serde(deserialize_with = "agent_number")]
+    pub agent: usize,
+    /// From when (s).
+    pub at: f64,
 }
 
 /// One `[[agents]]` table.
@@ -457,6 +567,11 @@ impl<'de> Deserialize<'de> for AgentNumber {
         }
         deserializer.deserialize_any(V)
     }
+}
+
+/// `agent = …` of `[[network.leave]]` / `[[network.join]]`.
+fn agent_number<'de, D: Deserializer<'de>>(deserializer: D) -> Result<usize, D::Error> {
+    AgentNumber::deserialize(deserializer).map(|a| a.0)
 }
 
 /// `[i, j]`: exactly two agent numbers.
@@ -770,6 +885,7 @@ fn reword(message: &str) -> String {
     for (from, to) in [
         ("expected f64", "expected a number"),
         ("expected usize", "expected a non-negative integer"),
+        ("expected u64", "expected a non-negative integer"),
         ("expected a sequence", "expected an array"),
         ("expected a borrowed string", "expected a string"),
     ] {

@@ -8,6 +8,7 @@ use crate::file::{
     VehicleKind, VehicleParamsTable, WeightsKind,
 };
 use crate::scenario::Scenario;
+use flock_consensus::SplitMix64;
 use std::collections::HashMap;
 
 /// Largest flock for which a complete graph is generated (it has `n(n − 1)` links).
@@ -134,23 +135,11 @@ pub enum GenerateError {
     Integrators,
 }
 
-/// SplitMix64: a small, fixed, portable generator, so that a seed gives the
-/// same formation on every platform and every version of this crate.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[−1, 1)`.
-    fn symmetric(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
+/// Uniform in `[−1, 1)` from the portable SplitMix64 generator of
+/// flock-consensus, so that a seed gives the same formation on every
+/// platform and every version of this crate.
+fn symmetric(rng: &mut SplitMix64) -> f64 {
+    rng.next_f64() * 2.0 - 1.0
 }
 
 /// One agent's place: path centre offset, radius/phase or line row, and its
@@ -387,13 +376,13 @@ pub fn generate_file(spec: &FlockSpec) -> Result<ScenarioFile, GenerateError> {
                     value: jitter,
                 });
             }
-            let mut rng = SplitMix64(seed);
+            let mut rng = SplitMix64::new(seed);
             let points: Vec<[f64; 2]> = placements
                 .iter()
                 .map(|p| {
                     [
-                        p.start_xy[0] + jitter * rng.symmetric(),
-                        p.start_xy[1] + jitter * rng.symmetric(),
+                        p.start_xy[0] + jitter * symmetric(&mut rng),
+                        p.start_xy[1] + jitter * symmetric(&mut rng),
                     ]
                 })
                 .collect();
@@ -467,6 +456,7 @@ pub fn generate_file(spec: &FlockSpec) -> Result<ScenarioFile, GenerateError> {
         controller: Some(controller),
         limits: Some(limits),
         vehicle_params,
+        network: None,
         agents,
     })
 }
@@ -531,9 +521,9 @@ mod tests {
 
     #[test]
     fn nearest_and_geometric_graphs_match_brute_force() {
-        let mut rng = SplitMix64(3);
+        let mut rng = SplitMix64::new(3);
         let points: Vec<[f64; 2]> = (0..300)
-            .map(|_| [20.0 * rng.symmetric(), 20.0 * rng.symmetric()])
+            .map(|_| [20.0 * symmetric(&mut rng), 20.0 * symmetric(&mut rng)])
             .collect();
         let d =
             |i: usize, j: usize| (points[i][0] - points[j][0]).hypot(points[i][1] - points[j][1]);

@@ -23,6 +23,17 @@
 //!    vehicle, and the exact update of the virtual target
 //!    `γ ← γ + dt γ̇ + ½ dt² γ̈`, `γ̇ ← γ̇ + dt γ̈`.
 //!
+//! With a `[network]` table ([`Network`], SCENARIOS.md "Networks") step 1
+//! goes through the message model of flock-consensus
+//! ([`flock_consensus::MessageNetwork`]): the graph of step k (switches,
+//! agents that left, range), the messages sent (every step or on events),
+//! those delivered (after the delay, unless lost), and the sums over the kept
+//! messages, `v_d,i = v_f + Σ_j w_ij (γ̃_ij − γ_i)`. The simulator feeds it
+//! `γ`, `γ̇` (integrators: `x` and the last input) and, for a range,
+//! positions. A table without keys is the perfect network and runs the code
+//! path of a scenario without one, bit for bit; the summary then also counts
+//! messages ([`Simulation::network_report`]).
+//!
 //! Integrator agents run the agreement protocol instead:
 //! `u_i = Σ_j w_ij (x_j − x_i)`, `x ← x + dt u`. In `tracking` timing
 //! `γ_i = γ_i(0) + v_f t_k` exactly, `γ̇ = v_d = v_f`, `γ̈ = 0`.
@@ -44,7 +55,8 @@
 //! counted from 1, vector entries from 0: `agents[3].path.center[1]`), the
 //! TOML line and column where the value is, and the reason. [`load`] also
 //! takes the name of a built-in scenario ([`BUILTINS`]: the six thesis
-//! simulations of MATH.md §8 and the agreement examples of thesis §2.2.4).
+//! simulations of MATH.md §8, the agreement examples of thesis §2.2.4 and the
+//! thesis flock over imperfect networks, [`NETWORK_SCENARIOS`]).
 //!
 //! [`run_to_folder`] writes `<out>/<name>/trajectory.csv` (streamed row by
 //! row, numbers in shortest round-trip form) and `summary.json`; the folder
@@ -105,18 +117,21 @@ mod scenario;
 mod sim;
 
 pub use builtin::{
-    BUILTINS, Builtin, THESIS_SCENARIOS, find as find_builtin, load as load_builtin,
+    BUILTINS, Builtin, NETWORK_SCENARIOS, THESIS_SCENARIOS, find as find_builtin,
+    load as load_builtin,
 };
 pub use error::{Invalid, ScenarioError, SimError};
 pub use file::{Location, VehicleKind};
+pub use flock_consensus::{DelayMode, EventTrigger, Receive};
 pub use output::{
     CONSENSUS_SPREAD, RunOptions, SETTLE_TOLERANCE, Summary, SummaryBuilder, Tee, TrajectoryWriter,
     csv_header, csv_values, run_to_folder, write_summary,
 };
 pub use scenario::{
-    Agent, DEFAULT_GRAVITY, DEFAULT_LOG_INTERVAL, DEFAULT_SPEED, Fleet, Formation, Scenario,
+    Agent, DEFAULT_GRAVITY, DEFAULT_LOG_INTERVAL, DEFAULT_SPEED, Fleet, Formation, Membership,
+    Network, NetworkSwitch, Scenario,
 };
-pub use sim::{AgentRow, Observer, OwnedSample, Sample, Simulation};
+pub use sim::{AgentRow, NetworkReport, Observer, OwnedSample, Sample, Simulation};
 
 /// Loads a scenario from a file path, or a built-in scenario by name when no
 /// such file exists and the argument has no `.toml` extension.

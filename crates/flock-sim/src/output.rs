@@ -4,7 +4,7 @@
 use crate::error::SimError;
 use crate::file::VehicleKind;
 use crate::scenario::Scenario;
-use crate::sim::{Observer, Sample, Simulation};
+use crate::sim::{NetworkReport, Observer, Sample, Simulation};
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -18,7 +18,9 @@ pub const SETTLE_TOLERANCE: f64 = 0.01;
 
 /// `summary.json`. Keys of SCENARIOS.md plus a few more (`status`,
 /// `failure`, `dt`, `duration`, `final_gamma`, `settle_time`,
-/// `max_orthonormality_error`). For integrator scenarios the spread and
+/// `max_orthonormality_error`). With a `[network]` table also
+/// `messages_sent`, `messages_delivered` and `final_groups` (absent without
+/// one, so results without a network are unchanged). For integrator scenarios the spread and
 /// consensus time are those of the states `x`, and the path quantities are null.
 /// For a failed run the `final_*` values are those of the last logged instant
 /// before the failure and `consensus_time` is null.
@@ -55,8 +57,20 @@ pub struct Summary {
     /// Per agent: first logged time after which `|γ̇_i − v_f| < 0.01` (null if never).
     pub settle_time: Option<Vec<Option<f64>>>,
     /// `λ₂(L_W)` of the weights used (null for directed or single-agent runs,
-    /// and above `flock_graph::DENSE_SPECTRUM_LIMIT` agents).
+    /// and above `flock_graph::DENSE_SPECTRUM_LIMIT` agents). With a
+    /// `[network]`, of the formation graph the run starts from.
     pub lambda2: Option<f64>,
+    /// With a `[network]`: messages sent, one per sending agent and step
+    /// (steps 0 to N: the final row is evaluated from an exchange too).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_sent: Option<u64>,
+    /// With a `[network]`: messages delivered, one per receiving link.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages_delivered: Option<u64>,
+    /// With a `[network]`: the groups of agents connected in the final graph
+    /// (1-based agent numbers; an agent without links is a group of its own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_groups: Option<Vec<Vec<usize>>>,
     /// Quadrotors: the largest `‖RᵀR − I‖` over the logged rows.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_orthonormality_error: Option<f64>,
@@ -105,6 +119,9 @@ impl SummaryBuilder {
                 consensus_time: None,
                 settle_time: None,
                 lambda2,
+                messages_sent: None,
+                messages_delivered: None,
+                final_groups: None,
                 max_orthonormality_error: None,
                 wall_seconds: None,
                 agent_steps_per_second: None,
@@ -121,6 +138,20 @@ impl SummaryBuilder {
     pub fn fail(&mut self, reason: &str) {
         self.summary.status = "failed".into();
         self.summary.failure = Some(reason.to_owned());
+    }
+
+    /// Records what the network of the run reports (messages and the final
+    /// groups; see [`Simulation::network_report`]).
+    pub fn network(&mut self, report: &NetworkReport) {
+        self.summary.messages_sent = Some(report.messages_sent);
+        self.summary.messages_delivered = Some(report.messages_delivered);
+        self.summary.final_groups = Some(
+            report
+                .groups
+                .iter()
+                .map(|g| g.iter().map(|a| a + 1).collect())
+                .collect(),
+        );
     }
 
     /// Records the measured wall time (of the steps actually run: a failed
@@ -443,6 +474,9 @@ pub fn run_to_folder(
     }
     if let Err(e) = &result {
         summary.fail(&e.to_string());
+    }
+    if let Some(report) = sim.network_report() {
+        summary.network(&report);
     }
     if options.measurements {
         summary.measured(wall);

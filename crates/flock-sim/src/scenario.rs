@@ -2,10 +2,11 @@
 
 use crate::error::{Invalid, ScenarioError, SimError};
 use crate::file::{
-    self, AgentTable, ControllerTable, FormationTable, KeyStep, Numbers, PathTable, ScenarioFile,
-    TimingKind, VehicleKind, WeightsKind,
+    self, AgentTable, ControllerTable, DelayModeKind, FormationTable, KeyStep, NetworkTable,
+    Numbers, PathTable, ReceiveKind, ScenarioFile, TimingKind, VehicleKind, WeightsKind,
 };
 use KeyStep::{At, Index, Key};
+use flock_consensus::{DelayMode, EventTrigger, NetworkConfig, Presence, Receive, Switch};
 use flock_control::{
     ControlError, Path2, Path3, QuadrotorController, QuadrotorGains, Timing, UnicycleController,
     UnicycleGains,
@@ -129,6 +130,167 @@ fn overflowing_row(graph: &Graph) -> Option<usize> {
     })
 }
 
+/// From `at` on, the formation graph is `graph` (SCENARIOS.md `[[network.switch]]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetworkSwitch {
+    /// Time of the switch (s): it applies from step `round(at / dt)` on.
+    pub at: f64,
+    /// The adjacency; weights are made from it as for the formation.
+    pub graph: Graph,
+}
+
+/// An agent leaving or re-joining at `at` (SCENARIOS.md `[[network.leave]]`,
+/// `[[network.join]]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Membership {
+    /// The agent, 0-based (1-based in files).
+    pub agent: usize,
+    /// From when (s): from step `round(at / dt)` on.
+    pub at: f64,
+}
+
+/// The `[network]` of a scenario (SCENARIOS.md "Networks"). [`Default`] is
+/// the perfect network: the simulator then runs the exchange of MATH.md §5
+/// directly, exactly as without a `[network]` table.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Network {
+    /// Delay τ (s), a whole multiple of `dt`.
+    pub delay: f64,
+    /// Whose values are delayed.
+    pub delay_mode: DelayMode,
+    /// Hold or extrapolate kept messages.
+    pub receive: Receive,
+    /// Loss probability per message and link, in `[0, 1]`.
+    pub loss: f64,
+    /// Seed of the loss draws.
+    pub seed: u64,
+    /// Event-triggered sending (`None`: every step).
+    pub events: Option<EventTrigger>,
+    /// Communication range (m; `None`: unlimited).
+    pub range: Option<f64>,
+    /// The switching schedule.
+    pub switches: Vec<NetworkSwitch>,
+    /// Agents leaving.
+    pub leave: Vec<Membership>,
+    /// Agents re-joining.
+    pub join: Vec<Membership>,
+}
+
+/// The step of a time: `round(at / dt)`.
+fn step_of(at: f64, dt: f64) -> usize {
+    (at / dt).round() as usize
+}
+
+impl Network {
+    /// Whether this is the perfect network (every key at its default).
+    pub fn is_perfect(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The delay in steps, `round(delay / dt)`.
+    pub fn delay_steps(&self, dt: f64) -> usize {
+        step_of(self.delay, dt)
+    }
+
+    /// The message model's configuration for steps of `dt` (times rounded to steps).
+    pub fn config(&self, dt: f64) -> NetworkConfig {
+        let presence = |m: &Membership| Presence {
+            step: step_of(m.at, dt),
+            agent: m.agent,
+        };
+        NetworkConfig {
+            delay_steps: self.delay_steps(dt),
+            delay_mode: self.delay_mode,
+            receive: self.receive,
+            loss: self.loss,
+            seed: self.seed,
+            events: self.events,
+            range: self.range,
+            switches: self
+                .switches
+                .iter()
+                .map(|s| Switch {
+                    step: step_of(s.at, dt),
+                    graph: s.graph.clone(),
+                })
+                .collect(),
+            leave: self.leave.iter().map(presence).collect(),
+            join: self.join.iter().map(presence).collect(),
+        }
+    }
+
+    /// The conditions the types do not enforce, for a scenario of `n` agents,
+    /// steps of `dt` and this formation; failures name the file key.
+    fn check(&self, n: usize, dt: f64, formation: Option<&Formation>) -> Result<(), Fail> {
+        let key = |k: &'static str| vec![Key("network"), Key(k)];
+        let Some(formation) = formation else {
+            return Err((vec![Key("network")], Invalid::NetworkWithoutFormation));
+        };
+        if self.delay != 0.0 {
+            if !(self.delay.is_finite() && self.delay > 0.0) {
+                return Err((key("delay"), Invalid::Negative { value: self.delay }));
+            }
+            whole_steps(self.delay, dt).map_err(|r| (key("delay"), r))?;
+        }
+        if !(0.0..=1.0).contains(&self.loss) {
+            return Err((key("loss"), Invalid::NotProbability { value: self.loss }));
+        }
+        if let Some(range) = self.range {
+            positive(range).map_err(|r| (key("range"), r))?;
+        }
+        if let Some(e) = self.events {
+            let at = |k: &'static str| vec![Key("network"), Key("events"), Key(k)];
+            positive(e.c0).map_err(|r| (at("c0"), r))?;
+            non_negative(e.c1).map_err(|r| (at("c1"), r))?;
+            positive(e.alpha).map_err(|r| (at("alpha"), r))?;
+        }
+        let time = |list: &'static str, i: usize, at: f64| {
+            non_negative(at)
+                .and_then(|at| {
+                    if at / dt > 1e15 {
+                        Err(Invalid::TooManySteps { value: at, dt })
+                    } else {
+                        Ok(at)
+                    }
+                })
+                .map_err(|r| (vec![Key("network"), Key(list), Index(i), Key("at")], r))
+        };
+        for (i, s) in self.switches.iter().enumerate() {
+            time("switch", i, s.at)?;
+            let here = vec![Key("network"), Key("switch"), Index(i)];
+            if s.graph.agents() != n {
+                return Err((
+                    here,
+                    Invalid::GraphSize {
+                        graph: s.graph.agents(),
+                        agents: n,
+                    },
+                ));
+            }
+            let switched = Formation {
+                graph: s.graph.clone(),
+                ..formation.clone()
+            };
+            switched.weights().map_err(|r| (here, r))?;
+        }
+        for (list, members) in [("leave", &self.leave), ("join", &self.join)] {
+            for (i, m) in members.iter().enumerate() {
+                time(list, i, m.at)?;
+                if m.agent >= n {
+                    return Err((
+                        vec![Key("network"), Key(list), Index(i), Key("agent")],
+                        Invalid::Graph(GraphError::AgentOutOfRange {
+                            agent: m.agent + 1,
+                            n,
+                        }),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// `|value| ≤ bound`: starts and `γ(0)` within the simulator's divergence
 /// bounds ([`SimError::POSITION_BOUND`], [`SimError::GAMMA_BOUND`]).
 fn within(value: f64, bound: f64) -> Result<f64, Invalid> {
@@ -173,6 +335,9 @@ pub struct Scenario {
     pub speed: f64,
     /// The communication graph (absent: every agent on its own).
     pub formation: Option<Formation>,
+    /// The `[network]` table (absent: the perfect network, and no message
+    /// counts in the summary).
+    pub network: Option<Network>,
     /// The vehicles.
     pub fleet: Fleet,
 }
@@ -198,6 +363,14 @@ fn positive(value: f64) -> Result<f64, Invalid> {
         Ok(value)
     } else {
         Err(Invalid::NotPositive { value })
+    }
+}
+
+fn non_negative(value: f64) -> Result<f64, Invalid> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Invalid::Negative { value })
     }
 }
 
@@ -248,6 +421,7 @@ impl Scenario {
             timing: Timing::PathFollowing,
             speed: DEFAULT_SPEED,
             formation: None,
+            network: None,
             fleet,
         };
         scenario.check()?;
@@ -269,6 +443,12 @@ impl Scenario {
     /// Sets the formation (graph, weights, gain).
     pub fn with_formation(mut self, formation: Formation) -> Self {
         self.formation = Some(formation);
+        self
+    }
+
+    /// Sets the network (SCENARIOS.md "Networks"); it needs a formation.
+    pub fn with_network(mut self, network: Network) -> Self {
+        self.network = Some(network);
         self
     }
 
@@ -345,6 +525,11 @@ impl Scenario {
             if let Err(reason) = formation.weights() {
                 return fail("formation.gain", reason);
             }
+        }
+        if let Some(network) = &self.network {
+            network
+                .check(self.agents(), self.dt, self.formation.as_ref())
+                .map_err(sim_error)?;
         }
         match &self.fleet {
             Fleet::Integrator(x) => {
@@ -490,6 +675,14 @@ impl Scenario {
             None => None,
             Some(table) => Some(formation(table, f.agents.len(), timing, f.vehicle)?),
         };
+        let network = match &f.network {
+            None => None,
+            Some(table) => {
+                let network = network(table, f.agents.len())?;
+                network.check(f.agents.len(), dt, formation.as_ref())?;
+                Some(network)
+            }
+        };
         let fleet = match f.vehicle {
             VehicleKind::Integrator => integrators(&f.agents)?,
             VehicleKind::Unicycle => unicycles(f, timing)?,
@@ -504,6 +697,7 @@ impl Scenario {
             timing,
             speed,
             formation,
+            network,
             fleet,
         })
     }
@@ -585,47 +779,16 @@ fn formation(
         WeightsKind::Degree => Weighting::Degree,
         WeightsKind::Unit => Weighting::Unit,
     };
-    let given: Vec<&'static str> = [
-        ("graph", table.graph.is_some()),
-        ("edges", table.edges.is_some()),
-        ("arcs", table.arcs.is_some()),
-        ("adjacency", table.adjacency.is_some()),
-    ]
-    .into_iter()
-    .filter_map(|(name, set)| set.then_some(name))
-    .collect();
-    if let Some(second) = given.get(1) {
-        return Err((
-            key(second),
-            Invalid::Graph(GraphError::MultipleSources {
-                sources: given.join(", "),
-            }),
-        ));
-    }
-    let graph = if let Some(name) = &table.graph {
-        Topology::from_name(name)
-            .and_then(|t| Graph::topology(t, n))
-            .map_err(|e| (key("graph"), Invalid::Graph(e)))?
-    } else if let Some(edges) = &table.edges {
-        let pairs = zero_based(edges, "edges", n)?;
-        Graph::from_edges(n, &pairs).map_err(|e| pair_fail(edges, "edges", e))?
-    } else if let Some(arcs) = &table.arcs {
-        let pairs = zero_based(arcs, "arcs", n)?;
-        Graph::from_arcs(n, &pairs).map_err(|e| pair_fail(arcs, "arcs", e))?
-    } else if let Some(rows) = &table.adjacency {
-        if rows.len() != n {
-            return Err((
-                key("adjacency"),
-                Invalid::Graph(GraphError::WrongRowCount {
-                    rows: rows.len(),
-                    n,
-                }),
-            ));
-        }
-        Graph::from_adjacency(rows).map_err(adjacency_fail)?
-    } else {
-        return Err((vec![Key("formation")], Invalid::Graph(GraphError::NoSource)));
-    };
+    let graph = graph_from(
+        GraphSource {
+            graph: table.graph.as_ref(),
+            edges: table.edges.as_deref(),
+            arcs: table.arcs.as_deref(),
+            adjacency: table.adjacency.as_deref(),
+        },
+        n,
+        &[Key("formation")],
+    )?;
     let formation = Formation {
         graph,
         weighting,
@@ -646,20 +809,78 @@ fn formation(
     Ok(formation)
 }
 
-/// 1-based agent pairs to 0-based ones, each number checked against `1..=n`.
+/// The one graph source of a `[formation]` or `[[network.switch]]` table.
+struct GraphSource<'a> {
+    graph: Option<&'a String>,
+    edges: Option<&'a [[usize; 2]]>,
+    arcs: Option<&'a [[usize; 2]]>,
+    adjacency: Option<&'a [Vec<f64>]>,
+}
+
+/// The graph over `n` agents of the one source given in the table at `base`.
+fn graph_from(source: GraphSource<'_>, n: usize, base: &[KeyStep]) -> Result<Graph, Fail> {
+    let key = |k: &'static str| {
+        let mut path = base.to_vec();
+        path.push(Key(k));
+        path
+    };
+    let given: Vec<&'static str> = [
+        ("graph", source.graph.is_some()),
+        ("edges", source.edges.is_some()),
+        ("arcs", source.arcs.is_some()),
+        ("adjacency", source.adjacency.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(name, set)| set.then_some(name))
+    .collect();
+    if let Some(second) = given.get(1) {
+        return Err((
+            key(second),
+            Invalid::Graph(GraphError::MultipleSources {
+                sources: given.join(", "),
+            }),
+        ));
+    }
+    if let Some(name) = source.graph {
+        Topology::from_name(name)
+            .and_then(|t| Graph::topology(t, n))
+            .map_err(|e| (key("graph"), Invalid::Graph(e)))
+    } else if let Some(edges) = source.edges {
+        let pairs = zero_based(edges, key("edges"), n)?;
+        Graph::from_edges(n, &pairs).map_err(|e| pair_fail(edges, key("edges"), true, e))
+    } else if let Some(arcs) = source.arcs {
+        let pairs = zero_based(arcs, key("arcs"), n)?;
+        Graph::from_arcs(n, &pairs).map_err(|e| pair_fail(arcs, key("arcs"), false, e))
+    } else if let Some(rows) = source.adjacency {
+        if rows.len() != n {
+            return Err((
+                key("adjacency"),
+                Invalid::Graph(GraphError::WrongRowCount {
+                    rows: rows.len(),
+                    n,
+                }),
+            ));
+        }
+        Graph::from_adjacency(rows).map_err(|e| adjacency_fail(key("adjacency"), e))
+    } else {
+        Err((base.to_vec(), Invalid::Graph(GraphError::NoSource)))
+    }
+}
+
+/// 1-based agent pairs to 0-based ones, each number checked against `1..=n`
+/// (`path`: the key of the list).
 fn zero_based(
     pairs: &[[usize; 2]],
-    key: &'static str,
+    path: Vec<KeyStep>,
     n: usize,
 ) -> Result<Vec<(usize, usize)>, Fail> {
     let mut out = Vec::with_capacity(pairs.len());
     for (k, &[i, j]) in pairs.iter().enumerate() {
         for (m, agent) in [i, j].into_iter().enumerate() {
             if agent == 0 || agent > n {
-                return Err((
-                    vec![Key("formation"), Key(key), At(k), At(m)],
-                    Invalid::Graph(GraphError::AgentOutOfRange { agent, n }),
-                ));
+                let mut at = path;
+                at.extend([At(k), At(m)]);
+                return Err((at, Invalid::Graph(GraphError::AgentOutOfRange { agent, n })));
             }
         }
         out.push((i - 1, j - 1));
@@ -667,10 +888,14 @@ fn zero_based(
     Ok(out)
 }
 
-/// Locates the pair of `edges`/`arcs` behind a graph error (error path only: one scan).
-fn pair_fail(pairs: &[[usize; 2]], key: &'static str, e: GraphError) -> Fail {
-    let mut path = vec![Key("formation"), Key(key)];
-    let undirected = key == "edges";
+/// Locates the pair of `edges`/`arcs` (at `path`) behind a graph error
+/// (error path only: one scan).
+fn pair_fail(
+    pairs: &[[usize; 2]],
+    mut path: Vec<KeyStep>,
+    undirected: bool,
+    e: GraphError,
+) -> Fail {
     match e {
         GraphError::SelfLoop { agent } => {
             if let Some(k) = pairs.iter().position(|&p| p == [agent, agent]) {
@@ -698,9 +923,8 @@ fn pair_fail(pairs: &[[usize; 2]], key: &'static str, e: GraphError) -> Fail {
     (path, Invalid::Graph(e))
 }
 
-/// Locates the entry of `adjacency` behind a graph error.
-fn adjacency_fail(e: GraphError) -> Fail {
-    let mut path = vec![Key("formation"), Key("adjacency")];
+/// Locates the entry of `adjacency` (at `path`) behind a graph error.
+fn adjacency_fail(mut path: Vec<KeyStep>, e: GraphError) -> Fail {
     match e {
         GraphError::NotSquare { row, .. } => path.push(At(row.saturating_sub(1))),
         GraphError::InvalidWeight { i, j, .. } => {
@@ -712,6 +936,66 @@ fn adjacency_fail(e: GraphError) -> Fail {
         _ => {}
     }
     (path, Invalid::Graph(e))
+}
+
+/// `[network]` as written: the graph sources of its switches built, agent
+/// numbers made 0-based. The values are checked by [`Network::check`].
+fn network(table: &NetworkTable, n: usize) -> Result<Network, Fail> {
+    let mut switches = Vec::with_capacity(table.switch.len());
+    for (i, s) in table.switch.iter().enumerate() {
+        let graph = graph_from(
+            GraphSource {
+                graph: s.graph.as_ref(),
+                edges: s.edges.as_deref(),
+                arcs: s.arcs.as_deref(),
+                adjacency: s.adjacency.as_deref(),
+            },
+            n,
+            &[Key("network"), Key("switch"), Index(i)],
+        )?;
+        switches.push(NetworkSwitch { at: s.at, graph });
+    }
+    let members = |list: &'static str, tables: &[file::PresenceTable]| {
+        tables
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                if m.agent == 0 || m.agent > n {
+                    Err((
+                        vec![Key("network"), Key(list), Index(i), Key("agent")],
+                        Invalid::Graph(GraphError::AgentOutOfRange { agent: m.agent, n }),
+                    ))
+                } else {
+                    Ok(Membership {
+                        agent: m.agent - 1,
+                        at: m.at,
+                    })
+                }
+            })
+            .collect::<Result<Vec<_>, Fail>>()
+    };
+    Ok(Network {
+        delay: table.delay.unwrap_or(0.0),
+        delay_mode: match table.delay_mode.unwrap_or(DelayModeKind::Neighbours) {
+            DelayModeKind::Neighbours => DelayMode::Neighbours,
+            DelayModeKind::Uniform => DelayMode::Uniform,
+        },
+        receive: match table.receive.unwrap_or(ReceiveKind::Hold) {
+            ReceiveKind::Hold => Receive::Hold,
+            ReceiveKind::Extrapolate => Receive::Extrapolate,
+        },
+        loss: table.loss.unwrap_or(0.0),
+        seed: table.seed.unwrap_or(0),
+        events: table.events.map(|e| EventTrigger {
+            c0: e.c0,
+            c1: e.c1,
+            alpha: e.alpha,
+        }),
+        range: table.range,
+        switches,
+        leave: members("leave", &table.leave)?,
+        join: members("join", &table.join)?,
+    })
 }
 
 /// The name and entry of a control error's key (`"ke[1]"` → `("ke", Some(1))`).

@@ -3,7 +3,7 @@
 use crate::error::SimError;
 use crate::file::VehicleKind;
 use crate::scenario::{Fleet, Scenario};
-use flock_consensus::{SpeedConsensus, neighbour_disagreement};
+use flock_consensus::{MessageNetwork, SpeedConsensus, neighbour_disagreement};
 use flock_control::{
     Path, Path2, Path3, QuadrotorController, SpeedAssignment, Timing, UnicycleController,
 };
@@ -292,6 +292,59 @@ fn for_each_agent<F: AgentLaw>(
     }
 }
 
+/// What a run with a `[network]` table reports (SCENARIOS.md "Networks").
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NetworkReport {
+    /// Messages sent: one per sending agent and step.
+    pub messages_sent: u64,
+    /// Messages delivered: one per receiving link and delivered message.
+    pub messages_delivered: u64,
+    /// The connected groups of the graph at the last evaluated step (links
+    /// in both directions; an agent without links is a group of its own),
+    /// 0-based, each sorted, ordered by their smallest agent.
+    pub groups: Vec<Vec<usize>>,
+}
+
+/// How the neighbour exchange runs when the scenario has a `[network]`.
+#[derive(Debug, Clone)]
+enum Exchange {
+    /// The perfect network: the exchange of MATH.md §5 itself (the code path
+    /// of a scenario without `[network]`), with its messages counted.
+    Perfect {
+        agents: u64,
+        links: u64,
+        groups: Vec<Vec<usize>>,
+        exchanges: u64,
+        last: Option<usize>,
+    },
+    /// The message model of flock-consensus.
+    Messages(Box<MessageRun>),
+}
+
+#[derive(Debug, Clone)]
+struct MessageRun {
+    network: MessageNetwork,
+    /// Positions at `t_k` (filled only when the network has a range).
+    positions: Vec<[f64; 3]>,
+    /// Integrators: the rates `ẋ` sent with `x` (the input of the last step).
+    rates: Vec<f64>,
+}
+
+impl Exchange {
+    /// Counts the perfect exchange of step `k` (once per step).
+    #[inline]
+    fn count(&mut self, k: usize) {
+        if let Self::Perfect {
+            exchanges, last, ..
+        } = self
+            && *last != Some(k)
+        {
+            *exchanges += 1;
+            *last = Some(k);
+        }
+    }
+}
+
 type UnicycleFleet = PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>;
 type QuadrotorFleet = PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimits>;
 
@@ -327,6 +380,7 @@ pub struct Simulation {
     timing: Timing,
     speed: f64,
     consensus: Option<SpeedConsensus>,
+    network: Option<Exchange>,
     vehicles: Vehicles,
     k: usize,
     gamma: Vec<f64>,
@@ -426,6 +480,33 @@ impl Simulation {
                 )
             }
         };
+        let network = match (&scenario.network, &scenario.formation) {
+            (None, _) => None,
+            // Scenario::check rejects a network without a formation.
+            (Some(_), None) => None,
+            (Some(net), Some(formation)) if net.is_perfect() => Some(Exchange::Perfect {
+                agents: n as u64,
+                links: formation.graph.links() as u64,
+                groups: formation.graph.components(),
+                exchanges: 0,
+                last: None,
+            }),
+            (Some(net), Some(formation)) => {
+                let network = MessageNetwork::new(
+                    &formation.graph,
+                    formation.weighting,
+                    formation.gain,
+                    scenario.dt,
+                    &net.config(scenario.dt),
+                )?;
+                let positions = if network.needs_positions() { n } else { 0 };
+                Some(Exchange::Messages(Box::new(MessageRun {
+                    network,
+                    positions: vec![[0.0; 3]; positions],
+                    rates: vec![0.0; n],
+                })))
+            }
+        };
         // MATH.md §6: γ(0) from the scenario, γ̇(0) = 0 (tracking: γ̇ ≡ speed).
         let gamma_dot0 = if scenario.timing == Timing::Tracking {
             scenario.speed
@@ -440,6 +521,7 @@ impl Simulation {
             timing: scenario.timing,
             speed: scenario.speed,
             consensus,
+            network,
             vehicles,
             k: 0,
             gamma: gamma0,
@@ -524,6 +606,29 @@ impl Simulation {
         self.consensus.as_ref().map(SpeedConsensus::weights)
     }
 
+    /// Message counts and the connected groups of the last evaluated step,
+    /// for a scenario with a `[network]` table (`None` without one).
+    pub fn network_report(&self) -> Option<NetworkReport> {
+        match self.network.as_ref()? {
+            Exchange::Perfect {
+                agents,
+                links,
+                groups,
+                exchanges,
+                ..
+            } => Some(NetworkReport {
+                messages_sent: agents * exchanges,
+                messages_delivered: links * exchanges,
+                groups: groups.clone(),
+            }),
+            Exchange::Messages(run) => Some(NetworkReport {
+                messages_sent: run.network.messages_sent(),
+                messages_delivered: run.network.messages_delivered(),
+                groups: run.network.groups(),
+            }),
+        }
+    }
+
     /// The vehicle kind.
     pub fn vehicle(&self) -> VehicleKind {
         match self.vehicles {
@@ -548,7 +653,7 @@ impl Simulation {
             }
         }
         // k = N: the final row, with the inputs that would be applied next.
-        self.evaluate_rows();
+        self.evaluate_rows()?;
         observer.observe(&self.sample_at(self.k))
     }
 
@@ -566,7 +671,8 @@ impl Simulation {
     /// The rows of the current instant (evaluating the controllers without
     /// stepping).
     pub fn current_rows(&mut self) -> &[AgentRow] {
-        self.evaluate_rows();
+        // The network only refuses out-of-order steps, which the loop never makes.
+        let _ = self.evaluate_rows();
         &self.rows
     }
 
@@ -598,15 +704,50 @@ impl Simulation {
         }
     }
 
-    /// Speed assignment at `t_k` from everyone's `(γ, γ̇)` at `t_k`.
-    fn assign_speeds(&mut self) {
+    /// Speed assignment at `t_k` from everyone's `(γ, γ̇)` at `t_k` (through
+    /// the message network, if there is one).
+    fn assign_speeds(&mut self) -> Result<(), SimError> {
+        if let Some(Exchange::Messages(run)) = &mut self.network {
+            let states = match &self.vehicles {
+                // Integrators exchange x in `pass`.
+                Vehicles::Integrator { .. } => return Ok(()),
+                Vehicles::Unicycle { .. } | Vehicles::Quadrotor { .. }
+                    if self.timing == Timing::Tracking =>
+                {
+                    return Ok(());
+                }
+                vehicles => vehicles,
+            };
+            if run.network.needs_positions() {
+                match states {
+                    Vehicles::Unicycle { states, .. } => {
+                        for (p, s) in run.positions.iter_mut().zip(states) {
+                            *p = [s.x, s.y, 0.0];
+                        }
+                    }
+                    Vehicles::Quadrotor { states, .. } => {
+                        for (p, s) in run.positions.iter_mut().zip(states) {
+                            *p = [s.position.x, s.position.y, s.position.z];
+                        }
+                    }
+                    Vehicles::Integrator { .. } => {}
+                }
+            }
+            let MessageRun {
+                network, positions, ..
+            } = &mut **run;
+            let positions = network.needs_positions().then_some(positions.as_slice());
+            network.exchange(self.k, &self.gamma, &self.gamma_dot, positions)?;
+            network.assign(self.speed, &mut self.v_d, &mut self.v_d_dot)?;
+            return Ok(());
+        }
         match self.timing {
             Timing::Tracking => {
                 let t = self.k as f64 * self.dt;
                 let gamma0 = match &self.vehicles {
                     Vehicles::Unicycle { fleet, .. } => &fleet.gamma0,
                     Vehicles::Quadrotor { fleet, .. } => &fleet.gamma0,
-                    Vehicles::Integrator { .. } => return,
+                    Vehicles::Integrator { .. } => return Ok(()),
                 };
                 for (g, g0) in self.gamma.iter_mut().zip(gamma0) {
                     *g = g0 + self.speed * t;
@@ -640,16 +781,17 @@ impl Simulation {
                 }
             }
         }
+        Ok(())
     }
 
     /// Fills the rows for the current instant without stepping.
-    fn evaluate_rows(&mut self) {
-        self.pass(true, false);
+    fn evaluate_rows(&mut self) -> Result<(), SimError> {
+        self.pass(true, false).map(|_| ())
     }
 
     /// One step `k → k + 1`, filling the rows of step `k` when `log`.
     fn advance(&mut self, log: bool) -> Result<(), SimError> {
-        let healthy = self.pass(log, true);
+        let healthy = self.pass(log, true)?;
         self.k += 1;
         // The pass checked every agent in registers; only a suspicion costs
         // the scan that names the agent and the quantity.
@@ -658,23 +800,46 @@ impl Simulation {
 
     /// Speed assignment, then one law evaluation per agent (and the
     /// integration over `[t_k, t_k + dt)` when `integrate`).
-    fn pass(&mut self, log: bool, integrate: bool) -> bool {
-        self.assign_speeds();
+    fn pass(&mut self, log: bool, integrate: bool) -> Result<bool, SimError> {
+        if let Some(network) = &mut self.network {
+            network.count(self.k);
+        }
+        self.assign_speeds()?;
         let dt = self.dt;
         let pool = self
             .pool
             .as_ref()
             .filter(|_| self.gamma.len() >= 2 * PARALLEL_GRAIN);
-        match &mut self.vehicles {
+        Ok(match &mut self.vehicles {
             Vehicles::Integrator { x, u } => {
                 // u at t_k from everyone's x at t_k, then x ← x + dt u (MATH.md §6).
-                match &self.consensus {
-                    Some(c) => {
+                match (&mut self.network, &self.consensus) {
+                    (Some(Exchange::Messages(run)), _) => {
+                        let MessageRun {
+                            network,
+                            positions,
+                            rates,
+                        } = &mut **run;
+                        // Sent with x: its rate over the last step (0 at k = 0).
+                        rates.copy_from_slice(u);
+                        let positions = if network.needs_positions() {
+                            // An integrator's x is a 1-D position.
+                            for (p, xi) in positions.iter_mut().zip(x.iter()) {
+                                *p = [*xi, 0.0, 0.0];
+                            }
+                            Some(positions.as_slice())
+                        } else {
+                            None
+                        };
+                        network.exchange(self.k, x, rates, positions)?;
+                        u.copy_from_slice(network.disagreement().0);
+                    }
+                    (_, Some(c)) => {
                         for (i, ui) in u.iter_mut().enumerate() {
                             *ui = neighbour_disagreement(c.weights(), i, x);
                         }
                     }
-                    None => u.fill(0.0),
+                    (_, None) => u.fill(0.0),
                 }
                 if log {
                     for ((row, xi), ui) in self.rows.iter_mut().zip(x.iter()).zip(u.iter()) {
@@ -720,7 +885,7 @@ impl Simulation {
                 integrate,
                 pool,
             ),
-        }
+        })
     }
 
     /// Names the first agent whose state became non-finite or diverged past

@@ -2219,6 +2219,374 @@ fn unknown_path_kind() {
     );
 }
 
+// ---------------------------------------------------------------- [network]
+
+/// The integrator scenario with a `[network]` table at the end; the first
+/// line of `body` is line 19.
+fn int_network(body: &str) -> String {
+    format!("{INT}\n[network]\n{body}\n")
+}
+
+#[test]
+fn network_template_is_valid() {
+    let s = parse(&int_network(
+        "delay = 0.02\ndelay_mode = \"uniform\"\nreceive = \"extrapolate\"\nloss = 0.3\nseed = 7\n\
+         events = { c0 = 0.01, c1 = 0.5, alpha = 0.2 }\nrange = 25.0\n\
+         [[network.switch]]\nat = 0.5\ngraph = \"complete\"\n\
+         [[network.leave]]\nagent = 3\nat = 0.2\n[[network.join]]\nagent = 3\nat = 0.4",
+    ))
+    .unwrap();
+    let net = s.network.unwrap();
+    assert_eq!(net.delay_steps(s.dt), 2);
+    assert_eq!(net.leave[0].agent, 2);
+    assert_eq!(net.switches[0].graph.links(), 6);
+    assert!(!net.is_perfect());
+}
+
+#[test]
+fn negative_delay() {
+    let src = int_network("delay = -0.2");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.delay",
+        19,
+        "-0.2",
+        &["non-negative", "-0.2"],
+    );
+    assert_eq!(reason(&e), &Invalid::Negative { value: -0.2 });
+}
+
+#[test]
+fn delay_not_a_multiple_of_dt() {
+    let src = int_network("delay = 0.015");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.delay",
+        19,
+        "0.015",
+        &["whole multiple of dt"],
+    );
+    assert!(matches!(reason(&e), Invalid::NotMultipleOfDt { .. }));
+}
+
+#[test]
+fn loss_above_one() {
+    let src = int_network("loss = 1.5");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.loss",
+        19,
+        "1.5",
+        &["probability in [0, 1]", "1.5"],
+    );
+    assert_eq!(reason(&e), &Invalid::NotProbability { value: 1.5 });
+}
+
+#[test]
+fn negative_loss() {
+    let src = int_network("loss = -0.1");
+    let e = fail(&src);
+    assert_at(&e, &src, "network.loss", 19, "-0.1", &["probability"]);
+    assert_eq!(reason(&e), &Invalid::NotProbability { value: -0.1 });
+}
+
+#[test]
+fn unknown_delay_mode() {
+    let src = int_network("delay_mode = \"sideways\"");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "network.delay_mode",
+        19,
+        "\"sideways\"",
+        &["unknown value \"sideways\"", "`neighbours`", "`uniform`"],
+    );
+}
+
+#[test]
+fn unknown_receive() {
+    let src = int_network("receive = \"predict\"");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "network.receive",
+        19,
+        "\"predict\"",
+        &["unknown value \"predict\"", "`hold`", "`extrapolate`"],
+    );
+}
+
+#[test]
+fn unknown_key_in_network() {
+    let src = int_network("latency = 0.2");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "network.latency",
+        19,
+        "latency",
+        &["unknown key", "`delay`"],
+    );
+}
+
+#[test]
+fn negative_seed() {
+    let src = int_network("seed = -1");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "network.seed",
+        19,
+        "-1",
+        &["non-negative integer"],
+    );
+}
+
+#[test]
+fn leave_agent_out_of_range() {
+    let src = int_network("[[network.leave]]\nagent = 4\nat = 0.5");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.leave[0].agent",
+        20,
+        "4",
+        &["agent 4 is out of range", "3 agents"],
+    );
+    assert_eq!(
+        reason(&e),
+        &Invalid::Graph(GraphError::AgentOutOfRange { agent: 4, n: 3 })
+    );
+}
+
+#[test]
+fn join_agent_zero() {
+    let src = int_network(
+        "[[network.leave]]\nagent = 1\nat = 0.5\n[[network.join]]\nagent = 0\nat = 0.7",
+    );
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.join[0].agent",
+        23,
+        "0",
+        &["agent 0 is out of range"],
+    );
+    assert_eq!(
+        reason(&e),
+        &Invalid::Graph(GraphError::AgentOutOfRange { agent: 0, n: 3 })
+    );
+}
+
+#[test]
+fn negative_leave_time() {
+    let src = int_network("[[network.leave]]\nagent = 2\nat = -1.0");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.leave[0].at",
+        21,
+        "-1.0",
+        &["non-negative"],
+    );
+    assert_eq!(reason(&e), &Invalid::Negative { value: -1.0 });
+}
+
+#[test]
+fn switch_without_graph_source() {
+    let src = int_network("[[network.switch]]\nat = 0.5");
+    let e = fail(&src);
+    assert_unlocated_or_at(&e, &src, "network.switch[0]", 19, "[[network.switch]]");
+    assert_eq!(reason(&e), &Invalid::Graph(GraphError::NoSource));
+    assert!(e.to_string().contains("no graph source"), "{e}");
+}
+
+/// Either located at `at` on `line` or, where the parser gives a table no
+/// span, without a location; the key is always there.
+fn assert_unlocated_or_at(e: &ScenarioError, src: &str, key: &str, line: usize, at: &str) {
+    match e.location() {
+        Some(_) => assert_at(e, src, key, line, at, &[]),
+        None => assert_unlocated(e, key, &[]),
+    }
+}
+
+#[test]
+fn switch_with_two_graph_sources() {
+    let src = int_network("[[network.switch]]\nat = 0.5\ngraph = \"ring\"\nedges = [[1, 2]]");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.switch[0].edges",
+        22,
+        "[[1, 2]]",
+        &["more than one graph source", "graph, edges"],
+    );
+    assert_eq!(
+        reason(&e),
+        &Invalid::Graph(GraphError::MultipleSources {
+            sources: "graph, edges".into()
+        })
+    );
+}
+
+#[test]
+fn switch_edge_agent_out_of_range() {
+    let src = int_network("[[network.switch]]\nat = 0.5\nedges = [[1, 2], [2, 5]]");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.switch[0].edges",
+        21,
+        "5]]",
+        &["agent 5 is out of range"],
+    );
+    assert_eq!(
+        reason(&e),
+        &Invalid::Graph(GraphError::AgentOutOfRange { agent: 5, n: 3 })
+    );
+}
+
+#[test]
+fn unknown_key_in_switch() {
+    let src = int_network("[[network.switch]]\nat = 0.5\ngraph = \"ring\"\ngain = 2.0");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "network.switch[0].gain",
+        22,
+        "gain",
+        &["unknown key"],
+    );
+}
+
+#[test]
+fn events_with_zero_c0() {
+    let src = int_network("events = { c0 = 0.0, c1 = 0.5, alpha = 0.2 }");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.events.c0",
+        19,
+        "0.0",
+        &["positive and finite"],
+    );
+    assert_eq!(reason(&e), &Invalid::NotPositive { value: 0.0 });
+}
+
+#[test]
+fn events_with_negative_alpha() {
+    let src = int_network("events = { c0 = 0.01, c1 = 0.5, alpha = -0.2 }");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.events.alpha",
+        19,
+        "-0.2",
+        &["positive and finite"],
+    );
+    assert_eq!(reason(&e), &Invalid::NotPositive { value: -0.2 });
+}
+
+#[test]
+fn events_with_negative_c1() {
+    let src = int_network("events = { c0 = 0.01, c1 = -0.5, alpha = 0.2 }");
+    let e = fail(&src);
+    assert_at(&e, &src, "network.events.c1", 19, "-0.5", &["non-negative"]);
+    assert_eq!(reason(&e), &Invalid::Negative { value: -0.5 });
+}
+
+#[test]
+fn events_missing_a_parameter() {
+    let src = int_network("events = { c0 = 0.01, c1 = 0.5 }");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_eq!(e.key(), Some("network.events.alpha"), "{e}");
+    assert!(e.to_string().contains("required"), "{e}");
+}
+
+#[test]
+fn zero_range() {
+    let src = int_network("range = 0.0");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.range",
+        19,
+        "0.0",
+        &["positive and finite"],
+    );
+    assert_eq!(reason(&e), &Invalid::NotPositive { value: 0.0 });
+}
+
+#[test]
+fn negative_range() {
+    let src = int_network("range = -25.0");
+    let e = fail(&src);
+    assert_at(&e, &src, "network.range", 19, "-25.0", &["positive"]);
+    assert_eq!(reason(&e), &Invalid::NotPositive { value: -25.0 });
+}
+
+#[test]
+fn network_without_formation() {
+    let src = format!("{UNI}\n[network]\nloss = 0.1\n");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network",
+        27,
+        "[network]",
+        &["needs a [formation]"],
+    );
+    assert_eq!(reason(&e), &Invalid::NetworkWithoutFormation);
+}
+
+#[test]
+fn network_built_in_rust_is_checked() {
+    use flock_sim::{Membership, Network, SimError};
+    let scenario = parse(INT).unwrap();
+    let bad = scenario.clone().with_network(Network {
+        loss: 2.0,
+        ..Network::default()
+    });
+    let e = bad.check().unwrap_err();
+    assert!(
+        matches!(&e, SimError::Invalid { key, reason: Invalid::NotProbability { value } } if key == "network.loss" && *value == 2.0),
+        "{e}"
+    );
+    let bad = scenario.with_network(Network {
+        leave: vec![Membership { agent: 3, at: 0.1 }],
+        ..Network::default()
+    });
+    let e = bad.check().unwrap_err();
+    assert!(e.to_string().contains("network.leave[0].agent"), "{e}");
+    assert!(e.to_string().contains("agent 4 is out of range"), "{e}");
+}
+
 // ---------------------------------------------------------------- accepted files
 
 #[test]
@@ -2409,7 +2777,20 @@ fn mutations_never_panic() {
         "edges = [[1, 2], [2, 3]]",
         "adjacency = [[0, 1, 0], [1, 0, 1], [0, 1, 0]]",
     );
-    let templates = [UNI, QUAD, INT, formation_uni.as_str(), adjacency.as_str()];
+    let network = int_network(
+        "delay = 0.02\ndelay_mode = \"uniform\"\nloss = 0.3\nseed = 7\n\
+         events = { c0 = 0.01, c1 = 0.5, alpha = 0.2 }\nrange = 25.0\n\
+         [[network.switch]]\nat = 0.5\nedges = [[1, 3]]\n\
+         [[network.leave]]\nagent = 3\nat = 0.2\n[[network.join]]\nagent = 3\nat = 0.4",
+    );
+    let templates = [
+        UNI,
+        QUAD,
+        INT,
+        formation_uni.as_str(),
+        adjacency.as_str(),
+        network.as_str(),
+    ];
     let mut rng = Mix(2024);
     let (mut accepted, mut rejected) = (0, 0);
     for round in 0..1500 {
