@@ -1,10 +1,13 @@
-//! `cargo xtask reproduce`: runs the built-in thesis scenarios and writes
-//! `docs/reproduction/` (results, figures and the report).
+//! `cargo xtask reproduce`: runs the built-in scenarios and writes
+//! `docs/reproduction/` (results, figures and the report of the thesis
+//! simulations) and `docs/reproduction/networks/` (the thesis flock over
+//! imperfect networks, with its own report).
 
-use flock_sim::figures::{FigureData, write_figures};
+use flock_sim::figures::{FigureData, spread_figure, write_figures};
 use flock_sim::{
-    AgentRow, CONSENSUS_SPREAD, Fleet, Observer, SETTLE_TOLERANCE, Sample, Scenario, SimError,
-    Summary, SummaryBuilder, Tee, TrajectoryWriter, write_summary,
+    AgentRow, CONSENSUS_SPREAD, DelayMode, Fleet, NETWORK_SCENARIOS, Network, Observer, Receive,
+    SETTLE_TOLERANCE, Sample, Scenario, SimError, Summary, SummaryBuilder, Tee, TrajectoryWriter,
+    write_summary,
 };
 use std::fmt::Write as _;
 use std::path::Path;
@@ -60,6 +63,7 @@ struct Outcome {
     summary: Summary,
     reach: Vec<Option<f64>>,
     final_rows: Vec<AgentRow>,
+    figures: FigureData,
 }
 
 /// Keeps the rows of the final sample.
@@ -95,6 +99,9 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
     ]))
     .map_err(|e| format!("{name}: {e}"))?;
     trajectory.flush().map_err(|e| e.to_string())?;
+    if let Some(report) = sim.network_report() {
+        summary.network(&report);
+    }
     // No measurements: the committed files must not change from run to run.
     let summary = summary.finish();
     write_summary(&summary, &dir.join("summary.json")).map_err(|e| e.to_string())?;
@@ -104,19 +111,358 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
         final_rows: last.0,
         scenario,
         summary,
+        figures,
     })
 }
 
-/// Runs every built-in scenario into `out` and writes the report there.
+/// Runs every built-in scenario into `out` (the network ones into
+/// `out/networks/`) and writes the reports there.
 pub(crate) fn reproduce(out: &Path) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let networks = out.join("networks");
     let mut outcomes = Vec::new();
+    let mut network_outcomes = Vec::new();
     for b in flock_sim::BUILTINS {
-        outcomes.push(run_one(b.name, out)?);
+        if NETWORK_SCENARIOS.contains(&b.name) {
+            network_outcomes.push(run_one(b.name, &networks)?);
+        } else {
+            outcomes.push(run_one(b.name, out)?);
+        }
     }
     let report = report(&outcomes)?;
     let path = out.join("README.md");
+    std::fs::write(&path, report).map_err(|e| format!("{}: {e}", path.display()))?;
+    let figure = spread_comparison(&outcomes, &network_outcomes)?;
+    let path = networks.join("gamma_spread.svg");
+    flock_plot::write_svg(&figure, &path).map_err(|e| e.to_string())?;
+    let report = network_report(&outcomes, &network_outcomes)?;
+    let path = networks.join("README.md");
     std::fs::write(&path, report).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The scenario every network run is compared with.
+const PERFECT: &str = "quad_cpf_levels";
+
+/// The γ spread of the perfect network and of every network run, in one figure.
+fn spread_comparison(
+    outcomes: &[Outcome],
+    networks: &[Outcome],
+) -> Result<flock_plot::Figure, String> {
+    let perfect = find(outcomes, PERFECT)?;
+    let mut runs: Vec<(&str, &FigureData)> = vec![("perfect network", &perfect.figures)];
+    for name in NETWORK_SCENARIOS {
+        runs.push((name, &find(networks, name)?.figures));
+    }
+    Ok(spread_figure(
+        "six-drone flock (levels graph) — γ spread over time",
+        &runs,
+    ))
+}
+
+/// One line of prose for a `[network]` table.
+fn describe(network: &Network, dt: f64) -> String {
+    let mut parts = Vec::new();
+    if network.delay > 0.0 {
+        let whose = match network.delay_mode {
+            DelayMode::Neighbours => "neighbours",
+            DelayMode::Uniform => "uniform",
+        };
+        let receipt = match network.receive {
+            Receive::Hold => "hold",
+            Receive::Extrapolate => "extrapolate",
+        };
+        parts.push(format!(
+            "{} s delay ({} steps, {whose}), {receipt}",
+            network.delay,
+            network.delay_steps(dt)
+        ));
+    }
+    if network.loss > 0.0 {
+        parts.push(format!(
+            "{} % loss per message and link (seed {})",
+            network.loss * 100.0,
+            network.seed
+        ));
+    }
+    if let Some(e) = network.events {
+        let receipt = match network.receive {
+            Receive::Hold => "held",
+            Receive::Extrapolate => "extrapolated",
+        };
+        parts.push(format!(
+            "event-triggered, threshold {} + {} e^(−{} t), {receipt}",
+            e.c0, e.c1, e.alpha
+        ));
+    }
+    if let Some(range) = network.range {
+        parts.push(format!("range {range} m"));
+    }
+    if !network.switches.is_empty() {
+        let first = network.switches.first().map_or(0.0, |s| s.at);
+        parts.push(format!(
+            "{} switches from t = {first} s",
+            network.switches.len()
+        ));
+    }
+    for m in &network.leave {
+        parts.push(format!("drone {} leaves at {} s", m.agent + 1, m.at));
+    }
+    for m in &network.join {
+        parts.push(format!("drone {} re-joins at {} s", m.agent + 1, m.at));
+    }
+    if parts.is_empty() {
+        "perfect".into()
+    } else {
+        parts.join("; ")
+    }
+}
+
+fn min_max(values: &[f64]) -> (f64, f64) {
+    values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        })
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
+/// The report `docs/reproduction/networks/README.md`.
+fn network_report(outcomes: &[Outcome], networks: &[Outcome]) -> Result<String, String> {
+    let perfect = find(outcomes, PERFECT)?;
+    let complete = find(outcomes, "quad_cpf_complete")?;
+    let steps = perfect.scenario.steps as u64 + 1;
+    let agents = perfect.scenario.agents() as u64;
+    let links = perfect
+        .scenario
+        .formation
+        .as_ref()
+        .map_or(0, |f| f.graph.links()) as u64;
+    let (perfect_sent, perfect_delivered) = (agents * steps, links * steps);
+    let v_f = perfect.scenario.speed;
+    let mut r = String::new();
+    let w = &mut r;
+    let _ = writeln!(
+        w,
+        "# The thesis's six-drone flock over imperfect networks
+"
+    );
+    let _ = writeln!(
+        w,
+        "Generated by `cargo xtask reproduce` from the built-in network scenarios (`flock list`, names `net_*`); do not edit by hand. \
+         `cargo xtask reproduce --check` regenerates everything and fails if any number differs from what is committed here by more than 1e-9 relative.\n"
+    );
+    let _ = writeln!(
+        w,
+        "Every run is the flock of `{PERFECT}` (MATH.md §8: six quadrotors on two levels, levels graph 1–2–3–6–5–4, degree weights, \
+         k_c = 1, v_f = {v_f}, 1 ms steps, 80 s) with one `[network]` table of SCENARIOS.md \"Networks\". Messages are counted per \
+         sending drone and step (the {steps} steps 0 to N: the final row is evaluated from an exchange too), deliveries per receiving \
+         link; the perfect network sends {agents} × {steps} = {perfect_sent} messages and delivers {links} × {steps} = {perfect_delivered} \
+         (an empty `[network]` table gives exactly these counts and the results of `{PERFECT}`, bit for bit). Consensus time is the \
+         first logged time after which the γ spread stays below {CONSENSUS_SPREAD}.\n"
+    );
+    let _ = writeln!(
+        w,
+        "| scenario | network | consensus time | messages sent | messages delivered | final γ̇ (min – max) | final γ spread |\n|---|---|---|---|---|---|---|"
+    );
+    let row = |w: &mut String, name: &str, what: &str, s: &Summary, sent: u64, delivered: u64| {
+        let (lo, hi) = min_max(s.final_gamma_dot.as_deref().unwrap_or_default());
+        let _ = writeln!(
+            w,
+            "| `{name}` | {what} | {} | {sent} | {delivered} | {lo:.6} – {hi:.6} | {:.1e} |",
+            opt(s.consensus_time),
+            s.final_gamma_spread
+        );
+    };
+    row(
+        w,
+        PERFECT,
+        "perfect",
+        &perfect.summary,
+        perfect_sent,
+        perfect_delivered,
+    );
+    for name in NETWORK_SCENARIOS {
+        let o = find(networks, name)?;
+        let what = o
+            .scenario
+            .network
+            .as_ref()
+            .map_or_else(|| "perfect".to_owned(), |n| describe(n, o.scenario.dt));
+        let s = &o.summary;
+        row(
+            w,
+            name,
+            &what,
+            s,
+            s.messages_sent.unwrap_or(0),
+            s.messages_delivered.unwrap_or(0),
+        );
+    }
+    let _ = writeln!(w);
+    let _ = writeln!(w, "![γ spread of every run](gamma_spread.svg)\n");
+
+    let _ = writeln!(w, "## What each run shows\n");
+    // Loss.
+    let o = find(networks, "net_loss30")?;
+    let loss = o.scenario.network.as_ref().map_or(0.0, |n| n.loss);
+    let delivered = o.summary.messages_delivered.unwrap_or(0) as f64 / perfect_delivered as f64;
+    // A held message is k steps old with probability p^k (1 − p): mean age dt p / (1 − p).
+    let age = o.scenario.dt * loss / (1.0 - loss);
+    let k_c = o.scenario.formation.as_ref().map_or(1.0, |f| f.gain);
+    let gd = o.summary.final_gamma_dot.clone().unwrap_or_default();
+    let _ = writeln!(
+        w,
+        "* **`net_loss30`** — independent loss with p = {loss} < 1 still reaches consensus (at {}, the perfect network at {}): \
+         with probability one the links that deliver over a long enough interval connect the flock. {:.2} % of the messages \
+         arrive (expected {:.0} %). A receiver holds the last message it got, on average dt·p/(1 − p) = {:.3} ms old, which \
+         acts like that delay: expected γ̇ ≈ v_f / (1 + k_c·{:.3} ms) = {:.6}, measured mean {:.6}; the random ages leave \
+         a γ spread of about {:.0e}.",
+        opt(o.summary.consensus_time),
+        opt(perfect.summary.consensus_time),
+        100.0 * delivered,
+        100.0 * (1.0 - loss),
+        1e3 * age,
+        1e3 * age,
+        v_f / (1.0 + k_c * age),
+        mean(&gd),
+        o.summary.final_gamma_spread
+    );
+    // Switching.
+    let o = find(networks, "net_switching")?;
+    let _ = writeln!(
+        w,
+        "* **`net_switching`** — every graph of the schedule is connected, so the union over every interval is: consensus at {}, \
+         between the complete graph (`quad_cpf_complete`, {}) and the levels graph alone ({}).",
+        opt(o.summary.consensus_time),
+        opt(complete.summary.consensus_time),
+        opt(perfect.summary.consensus_time)
+    );
+    // Delay, hold.
+    let o = find(networks, "net_delay_hold")?;
+    let tau = o.scenario.network.as_ref().map_or(0.0, |n| n.delay);
+    let k_c = o.scenario.formation.as_ref().map_or(1.0, |f| f.gain);
+    let expected = v_f / (1.0 + k_c * tau);
+    let gd = o.summary.final_gamma_dot.clone().unwrap_or_default();
+    let _ = writeln!(
+        w,
+        "* **`net_delay_hold`** — each drone sees its neighbours τ = {tau} s late and uses its own current γ. A steady state \
+         `γ_j = v t + c` then reads `v = v_f − k_c v τ` (degree weights: `Σ_j w_ij = k_c`), so the flock still agrees \
+         (final spread {:.1e}) but at `v_f / (1 + k_c τ)` = {v_f} / {} = {expected:.6}: measured {:.6} (mean of the final γ̇, \
+         max deviation from the prediction {:.1e}; the perfect network's own residual is {:.1e}).",
+        o.summary.final_gamma_spread,
+        1.0 + k_c * tau,
+        mean(&gd),
+        max_abs_dev(&gd, expected),
+        max_abs_dev(
+            perfect
+                .summary
+                .final_gamma_dot
+                .as_deref()
+                .unwrap_or_default(),
+            v_f
+        )
+    );
+    // Delay, extrapolate.
+    let o = find(networks, "net_delay_extrapolate")?;
+    let gd = o.summary.final_gamma_dot.clone().unwrap_or_default();
+    let _ = writeln!(
+        w,
+        "* **`net_delay_extrapolate`** — the same delay, each message advanced by its γ̇ times its age: \
+         `γ_j(t − τ) + v τ = γ_j(t)` in the steady state, and the agreed speed is v_f = {v_f} again: measured {:.6} \
+         (max deviation {:.1e}), consensus at {}.",
+        mean(&gd),
+        max_abs_dev(&gd, v_f),
+        opt(o.summary.consensus_time)
+    );
+    // Events.
+    let o = find(networks, "net_events")?;
+    let sent = o.summary.messages_sent.unwrap_or(0);
+    let _ = writeln!(
+        w,
+        "* **`net_events`** — a drone sends only when its γ has left the prediction its neighbours make of it (its last \
+         message, extrapolated) by more than the threshold: {sent} messages instead of {perfect_sent}, {:.0} times fewer, \
+         with the final γ spread {:.1e} (below {CONSENSUS_SPREAD}: the flock agrees to about the threshold's floor).",
+        perfect_sent as f64 / sent.max(1) as f64,
+        o.summary.final_gamma_spread
+    );
+    // Leave and join.
+    let o = find(networks, "net_leave_join")?;
+    if let Some(network) = &o.scenario.network
+        && let (Some(leave), Some(join)) = (network.leave.first(), network.join.first())
+    {
+        let (t, gamma) = o.figures.gamma();
+        // The last logged instant before the re-join.
+        let before = t.iter().rposition(|&t| t < join.at - 1e-9).unwrap_or(0);
+        let at = |agent: usize| gamma.get(agent).and_then(|g| g.get(before).copied());
+        let graph = o.scenario.formation.as_ref().map(|f| &f.graph);
+        let away = graph.map_or_else(Vec::new, |g| g.components_without(Some(leave.agent)));
+        let mut groups: Vec<String> = Vec::new();
+        let mut alone = vec![leave.agent];
+        alone.sort_unstable();
+        for g in away.iter().chain(std::iter::once(&alone)) {
+            let values: Vec<f64> = g.iter().filter_map(|&a| at(a)).collect();
+            let (lo, hi) = min_max(&values);
+            let names: Vec<String> = g.iter().map(|a| (a + 1).to_string()).collect();
+            let inside = if g.len() > 1 {
+                format!(" (spread within {:.1e})", hi - lo)
+            } else {
+                " (alone)".to_owned()
+            };
+            groups.push(format!(
+                "{{{}}} at γ = {:.4}{inside}",
+                names.join(", "),
+                mean(&values)
+            ));
+        }
+        let all: Vec<f64> = (0..o.scenario.agents()).filter_map(at).collect();
+        let (lo, hi) = min_max(&all);
+        let final_groups = o
+            .summary
+            .final_groups
+            .as_ref()
+            .map(|gs| {
+                gs.iter()
+                    .map(|g| {
+                        let names: Vec<String> = g.iter().map(|a| a.to_string()).collect();
+                        format!("{{{}}}", names.join(", "))
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .unwrap_or_default();
+        let _ = writeln!(
+            w,
+            "* **`net_leave_join`** — drone {} is a cut agent of the levels graph (`flock graph quad_cpf_levels`): while it is away \
+             ({} s to {} s) the flock is three groups, each agreeing on its own value. At t = {:.1} s, the last row before the \
+             re-join: {}; the whole flock's γ spread is {:.1e}. After the re-join one agreement again: consensus at {}, final \
+             groups {final_groups}, final spread {:.1e}.",
+            leave.agent + 1,
+            leave.at,
+            join.at,
+            t.get(before).copied().unwrap_or(f64::NAN),
+            groups.join(", "),
+            hi - lo,
+            opt(o.summary.consensus_time),
+            o.summary.final_gamma_spread
+        );
+    }
+    let _ = writeln!(w);
+
+    let _ = writeln!(w, "## Figures\n");
+    for name in NETWORK_SCENARIOS {
+        let _ = writeln!(w, "### `{name}`\n");
+        if let Some(d) = &find(networks, name)?.scenario.description {
+            let _ = writeln!(w, "{d}\n");
+        }
+        for f in ["gamma_spread", "gamma_dot", "position_error"] {
+            let _ = writeln!(w, "![{name} {f}]({name}/{f}.svg)");
+        }
+        let _ = writeln!(w);
+    }
+    Ok(r)
 }
 
 fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Result<&'a Outcome, String> {
