@@ -1,6 +1,6 @@
 //! Cost of the safety layer per agent-step: the grid rebuild, the filter of every
 //! agent (rebuild included: what a step with the layer adds), and the separation
-//! metrics, at 1,000 and 100,000 agents.
+//! metrics (their own grid rebuild included), at 1,000 and 100,000 agents.
 #![allow(missing_docs, clippy::unwrap_used, clippy::print_stderr)]
 
 use std::hint::black_box;
@@ -18,11 +18,15 @@ fn params() -> SafetyParams {
     }
 }
 
-/// `n` agents uniformly in a slab 25 m thick at density 0.025 /m³ (mean spacing
-/// 3.4 m, ~8 neighbours within the radius), with velocities up to ~1.7 m/s. A
-/// fixed linear congruential sequence: the same flock every run.
+/// `n` agents on a cubic lattice of spacing 3.4 m, 8 layers deep, each jittered by up
+/// to ±0.7 m per axis (so every pair starts at least 2 m = 2 d_safe apart, ~8
+/// neighbours within the radius), with velocities up to ~1.7 m/s in random
+/// directions (some towards a neighbour: active constraints). A fixed linear
+/// congruential sequence: the same flock every run.
 fn flock(n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
-    let side = (n as f64 / (0.025 * 25.0)).sqrt();
+    let spacing = 3.4;
+    let layers = 8;
+    let side = ((n as f64 / layers as f64).sqrt().ceil()) as usize;
     let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
     let mut next = move || {
         seed = seed
@@ -32,12 +36,10 @@ fn flock(n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     };
     let mut positions = Vec::with_capacity(n);
     let mut velocities = Vec::with_capacity(n);
-    for _ in 0..n {
-        positions.push(Vector3::new(
-            side * next(),
-            side * next(),
-            -5.0 - 25.0 * next(),
-        ));
+    for k in 0..n {
+        let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
+        let jitter = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 1.4;
+        positions.push(Vector3::new(x as f64, y as f64, -2.0 - z as f64) * spacing + jitter);
         velocities.push(Vector3::new(next() - 0.5, next() - 0.5, 0.2 * (next() - 0.5)) * 2.0);
     }
     (positions, velocities)
@@ -76,8 +78,20 @@ fn safety(c: &mut Criterion) {
             })
         });
 
+        // Separation metrics through a grid of radius 2 d_safe: the exact minimum
+        // whenever it is below 2 m (the layer's own 4.24 m grid would do too, at the
+        // price of more candidates).
+        let mut near = NeighbourGrid::new(2.0).unwrap();
+        near.rebuild(&positions).unwrap();
+        eprintln!(
+            "n = {n}: min distance {:.3} m",
+            StepMetrics::measure(&near, 1.0).min_distance
+        );
         group.bench_with_input(BenchmarkId::new("metrics", n), &n, |b, _| {
-            b.iter(|| black_box(StepMetrics::measure(layer.grid(), 1.0)))
+            b.iter(|| {
+                near.rebuild(black_box(&positions)).unwrap();
+                black_box(StepMetrics::measure(&near, 1.0))
+            })
         });
     }
     group.finish();

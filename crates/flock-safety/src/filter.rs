@@ -256,14 +256,35 @@ impl Filtered {
 struct HalfSpace {
     a: Vector3<f64>,
     c: f64,
-    /// `a × e3` for a pairwise constraint (the agent's right, for swerving);
-    /// zero for the ground.
+    /// `a × e3`: the agent's right for a pairwise constraint (zero for the
+    /// ground), for swerving.
     right: Vector3<f64>,
+}
+
+/// A half-space `aᵀΔ ≥ c` as gathered, not yet normalised (most calls find
+/// nothing violated and never need the square roots).
+#[derive(Debug, Clone, Copy)]
+struct Raw {
+    a: Vector3<f64>,
+    c: f64,
+}
+
+impl Raw {
+    #[inline]
+    fn normalised(&self) -> HalfSpace {
+        let inv = 1.0 / self.a.norm();
+        let a = self.a * inv;
+        HalfSpace {
+            a,
+            c: self.c * inv,
+            right: a.cross(&Vector3::z()),
+        }
+    }
 }
 
 /// The constraint set of one call, on the stack.
 struct Constraints {
-    items: [HalfSpace; MAX_CONSTRAINTS],
+    items: [Raw; MAX_CONSTRAINTS],
     len: usize,
     dropped: usize,
 }
@@ -271,19 +292,19 @@ struct Constraints {
 impl Constraints {
     fn new() -> Self {
         Self {
-            items: [HalfSpace {
+            items: [Raw {
                 a: Vector3::zeros(),
                 c: f64::NEG_INFINITY,
-                right: Vector3::zeros(),
             }; MAX_CONSTRAINTS],
             len: 0,
             dropped: 0,
         }
     }
 
-    /// Adds `aᵀΔ ≥ c`; when full, replaces the least critical (smallest `c`).
+    /// Adds `aᵀΔ ≥ c`; when full, replaces the least critical (smallest
+    /// normalised `c`).
     #[inline]
-    fn push(&mut self, h: HalfSpace) {
+    fn push(&mut self, h: Raw) {
         if self.len < MAX_CONSTRAINTS {
             self.items[self.len] = h;
             self.len += 1;
@@ -292,17 +313,18 @@ impl Constraints {
         self.dropped += 1;
         let (mut worst, mut worst_c) = (0, f64::INFINITY);
         for (k, item) in self.items.iter().enumerate() {
-            if item.c < worst_c {
+            let c = item.c / item.a.norm();
+            if c < worst_c {
                 worst = k;
-                worst_c = item.c;
+                worst_c = c;
             }
         }
-        if h.c > worst_c {
+        if h.c / h.a.norm() > worst_c {
             self.items[worst] = h;
         }
     }
 
-    fn as_slice(&self) -> &[HalfSpace] {
+    fn as_slice(&self) -> &[Raw] {
         &self.items[..self.len]
     }
 }
@@ -408,19 +430,13 @@ impl Builder<'_> {
         }
         let h = dist2 - params.d_safe * params.d_safe;
         // a = 2 dp; cooperative: c = −s α h − aᵀû_i (reciprocal, velocity-free);
-        // obstacle: c = −α h − aᵀ(û_i − v_j). Normalised by |a| = 2|dp|.
+        // obstacle: c = −α h − aᵀ(û_i − v_j).
         let c = if nb.cooperative {
             -params.share * params.alpha * h - 2.0 * dp.dot(&self.nominal)
         } else {
             -params.alpha * h - 2.0 * dp.dot(&(self.nominal - nb.velocity))
         };
-        let norm = dist2.sqrt();
-        let a = dp / norm;
-        self.set.push(HalfSpace {
-            a,
-            c: c / (2.0 * norm),
-            right: a.cross(&Vector3::z()),
-        });
+        self.set.push(Raw { a: dp * 2.0, c });
     }
 
     /// Adds the ground barrier (if any) and solves.
@@ -430,14 +446,13 @@ impl Builder<'_> {
         if let Some(ground) = params.ground {
             // h_g = −z − z_min; constraint −u_z ≥ −α_g h_g, i.e. −Δ_z ≥ −α_g h_g + û_z.
             let h = -self.position.z - ground.min_altitude;
-            self.set.push(HalfSpace {
+            self.set.push(Raw {
                 a: -Vector3::z(),
                 c: -ground.alpha * h + nominal.z,
-                right: Vector3::zeros(),
             });
         }
-        let constraints = self.set.as_slice();
-        let violated = constraints.iter().filter(|h| h.c > 0.0).count();
+        let raw = self.set.as_slice();
+        let violated = raw.iter().filter(|h| h.c > 0.0).count();
         let (dropped, coincident) = (self.set.dropped, self.coincident);
         let result = |correction: Vector3<f64>, status| Filtered {
             velocity: nominal + correction,
@@ -454,6 +469,15 @@ impl Builder<'_> {
                 ..Filtered::unchanged(nominal)
             };
         }
+        let mut normalised = [HalfSpace {
+            a: Vector3::zeros(),
+            c: 0.0,
+            right: Vector3::zeros(),
+        }; MAX_CONSTRAINTS];
+        for (h, r) in normalised.iter_mut().zip(raw) {
+            *h = r.normalised();
+        }
+        let constraints = &normalised[..raw.len()];
         // Deadlock breaking: solve for Δ = b + y, min |y|², aᵀy ≥ c − aᵀb.
         let mut bias = Vector3::zeros();
         if params.swerve > 0.0 {
@@ -461,7 +485,7 @@ impl Builder<'_> {
                 bias += h.right * (params.swerve * h.c);
             }
         }
-        let mut shifted = self.set.items;
+        let mut shifted = normalised;
         for h in &mut shifted[..constraints.len()] {
             h.c -= h.a.dot(&bias);
         }
@@ -857,18 +881,17 @@ mod tests {
                 }
             }
             // Minimal: matches the brute-force active-set solution when it exists.
-            let mut set = Constraints::new();
+            let mut set = Vec::new();
             for nb in &neighbours {
                 let dp = position - nb.position;
-                let n = dp.norm();
                 let c = -p.alpha * filter.pair_barrier(&position, &nb.position)
                     - 2.0 * dp.dot(&(Vector3::from(nominal) - nb.velocity));
-                set.push(HalfSpace { a: dp / n, c: c / (2.0 * n), right: Vector3::zeros() });
+                set.push(Raw { a: dp * 2.0, c }.normalised());
             }
             if ground {
-                set.push(HalfSpace { a: -Vector3::z(), c: -(-position.z - 0.5) + nominal[2], right: Vector3::zeros() });
+                set.push(Raw { a: -Vector3::z(), c: -(-position.z - 0.5) + nominal[2] }.normalised());
             }
-            match brute_qp(set.as_slice()) {
+            match brute_qp(&set) {
                 Some(best) => {
                     prop_assert!(converged, "{:?}", out.status);
                     prop_assert!((out.correction - best).norm() < 1e-7, "{} vs {}", out.correction, best);

@@ -243,55 +243,122 @@ impl NeighbourGrid {
             // Shifted by one so the layer just outside the box is representable.
             cell[axis] = (c + 1.0) as usize;
         }
-        self.scan_shifted(cell, p, f);
+        self.scan_shifted(cell, p, None, f);
     }
 
     /// Calls `f(i, j, |p_i − p_j|²)` once for every pair `i < j` with
-    /// `|p_i − p_j| ≤ radius`.
+    /// `|p_i − p_j| ≤ radius`. Each agent scans its own cell (partners of
+    /// larger index) and the 13 cells "after" it: every pair is tested once.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize, f64)) {
-        for i in 0..self.positions.len() {
-            self.for_each_neighbour(i, |j, _, d2| {
-                if j > i {
-                    f(i, j, d2);
-                }
-            });
+        for (i, cell) in self.cells.iter().enumerate() {
+            if let Some(c) = cell {
+                let p = self.positions[i];
+                let shifted = [c[0] + 1, c[1] + 1, c[2] + 1];
+                self.scan_shifted(shifted, &p, Some(i), |j, _, d2| f(i.min(j), i.max(j), d2));
+            }
         }
     }
 
     /// The 27 cells around `cell` (an agent's cell, inside the box).
     #[inline]
     fn scan(&self, cell: [usize; 3], p: &Vector3<f64>, f: impl FnMut(usize, Vector3<f64>, f64)) {
-        self.scan_shifted([cell[0] + 1, cell[1] + 1, cell[2] + 1], p, f);
+        self.scan_shifted([cell[0] + 1, cell[1] + 1, cell[2] + 1], p, None, f);
     }
 
-    /// The 27 cells around the cell `shifted − (1, 1, 1)`, skipping those
-    /// outside the box.
+    /// The cells around the cell `shifted − (1, 1, 1)` that lie in the box:
+    /// all 27, or with `half = Some(i)` the 13 after it in (z, y, x) order plus
+    /// its own cell's agents of index above `i`.
+    ///
+    /// The three cells of a row along x are consecutive buckets (unless the row
+    /// crosses a fold of the torus), so a row is one contiguous run of
+    /// `entries`: 9 runs per query instead of 27 bucket look-ups.
     #[inline]
     fn scan_shifted(
         &self,
         shifted: [usize; 3],
         p: &Vector3<f64>,
+        half: Option<usize>,
         mut f: impl FnMut(usize, Vector3<f64>, f64),
     ) {
         let r2 = self.radius * self.radius;
-        // Cells (shifted − 1) + d − 1 for d ∈ {0, 1, 2}, i.e. shifted − 2 + d, kept
-        // when in 0..extent.
-        let range = |axis: usize| {
-            let lo = shifted[axis].saturating_sub(2);
-            let hi = (shifted[axis] + 1).min(self.extent[axis]);
-            lo..hi
+        let mut visit = |first_bucket: usize, last_bucket: usize, after: Option<usize>| {
+            let start = self.starts[first_bucket] as usize;
+            let end = self.starts[last_bucket + 1] as usize;
+            for &(j, q) in &self.entries[start..end] {
+                if after.is_some_and(|i| j as usize <= i) {
+                    continue;
+                }
+                let d2 = (q - p).norm_squared();
+                if d2 <= r2 {
+                    f(j as usize, q, d2);
+                }
+            }
         };
-        for cz in range(2) {
-            for cy in range(1) {
-                for cx in range(0) {
-                    let b = self.bucket([cx, cy, cz]);
-                    let (start, end) = (self.starts[b] as usize, self.starts[b + 1] as usize);
-                    for &(j, q) in &self.entries[start..end] {
-                        let d2 = (q - p).norm_squared();
-                        if d2 <= r2 {
-                            f(j as usize, q, d2);
+        // Rows: wrapped y and z offsets (× strides) of the cells shifted − 2 + d in
+        // the box, one `%` per axis.
+        let [px, py, pz] = self.period;
+        let strides = [px, px * py];
+        let mut rows = [[usize::MAX; 3]; 2];
+        for (k, axis) in [1, 2].into_iter().enumerate() {
+            let period = [py, pz][k];
+            let first = shifted[axis] as isize - 2;
+            let mut wrapped = first.max(0) as usize % period;
+            for (d, term) in rows[k].iter_mut().enumerate() {
+                let c = first + d as isize;
+                if c < 0 {
+                    continue;
+                }
+                if c as usize >= self.extent[axis] {
+                    break;
+                }
+                *term = wrapped * strides[k];
+                wrapped += 1;
+                if wrapped == period {
+                    wrapped = 0;
+                }
+            }
+        }
+        // The x run of the cells cx − 1 ..= cx + 1 clipped to the box (cx may be −1
+        // or the extent for a point just outside), and the own cell's bucket column.
+        let cx = shifted[0] as isize - 1;
+        let x_lo = (cx - 1).max(0);
+        let x_hi = (cx + 1).min(self.extent[0] as isize - 1);
+        if x_lo > x_hi {
+            return;
+        }
+        let own_x = (cx >= 0 && (cx as usize) < self.extent[0]).then(|| cx as usize % px);
+        for (dz, &tz) in rows[1].iter().enumerate() {
+            if tz == usize::MAX {
+                continue;
+            }
+            for (dy, &ty) in rows[0].iter().enumerate() {
+                if ty == usize::MAX {
+                    continue;
+                }
+                let base = ty + tz;
+                let (lo, hi) = match (half, (dz, dy).cmp(&(1, 1))) {
+                    (Some(_), std::cmp::Ordering::Less) => continue,
+                    // Centre row, half stencil: the own cell (partners above i),
+                    // then the cell after it.
+                    (Some(i), std::cmp::Ordering::Equal) => {
+                        if let Some(w) = own_x {
+                            visit(base + w, base + w, Some(i));
                         }
+                        (cx + 1, x_hi)
                     }
+                    _ => (x_lo, x_hi),
+                };
+                if lo > hi {
+                    continue;
+                }
+                let w_lo = lo as usize % px;
+                let count = (hi - lo + 1) as usize;
+                if w_lo + count <= px {
+                    visit(base + w_lo, base + w_lo + count - 1, None);
+                } else {
+                    // The row crosses a fold of the torus: two runs.
+                    visit(base + w_lo, base + px - 1, None);
+                    visit(base, base + (w_lo + count - px) - 1, None);
                 }
             }
         }
@@ -395,7 +462,7 @@ mod tests {
         let mut grid = NeighbourGrid::new(1.0).unwrap();
         grid.rebuild(&positions).unwrap();
         assert!(grid.buckets() <= 2 * positions.len());
-        assert_eq!(grid_pairs(&grid), brute_pairs(&positions, 1.0));
+        assert!(grid_pairs(&grid) == brute_pairs(&positions, 1.0));
     }
 
     #[test]
