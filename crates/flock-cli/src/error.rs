@@ -44,6 +44,9 @@ pub(crate) enum CliError {
     /// A formation cannot be generated.
     #[error("cannot generate the formation: {0}")]
     Generate(String),
+    /// `flock fly` refused to start, or a fault stopped the flight.
+    #[error(transparent)]
+    Fly(#[from] crate::fly::FlyError),
     /// The report could not be written to stdout.
     #[error("cannot write to stdout: {0}")]
     Stdout(#[from] std::io::Error),

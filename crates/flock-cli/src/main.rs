@@ -8,6 +8,7 @@
 //! flock list
 //! flock graph <scenario.toml | builtin>
 //! flock generate --vehicle unicycle|quadrotor --agents N [--graph G] [--lines] [-o FILE]
+//! flock fly <scenario> --vehicle N=udp:HOST:PORT … [--arm] [--rate HZ] [--listen HOST:PORT] [--neighbours HOST:PORT,…]
 //! ```
 //!
 //! * `run` simulates a scenario and writes `<DIR>/<name>/` (default DIR
@@ -36,6 +37,7 @@
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod error;
+mod fly;
 mod format;
 mod generate;
 mod graph;
@@ -140,6 +142,10 @@ enum Command {
         #[arg(short, long, value_name = "FILE")]
         output: Option<PathBuf>,
     },
+    /// Fly a quadrotor scenario on MAVLink vehicles (PX4 Offboard, ArduPilot
+    /// GUIDED_NOGPS, or flock-emulator): body-rate and thrust setpoints from the
+    /// law, (γ, γ̇) exchanged with other bridges over UDP. See docs/flying.md.
+    Fly(fly::FlyArgs),
 }
 
 /// `--threads`: a whole number ≥ 1.
@@ -208,6 +214,7 @@ fn main() -> ExitCode {
                 output,
             },
         ),
+        Command::Fly(args) => fly::fly(&mut stdout, &args),
     };
     let result = result.and_then(|()| stdout.flush().map_err(CliError::from));
     match result {

@@ -1,0 +1,193 @@
+//! `flock fly`: fly a quadrotor scenario on MAVLink vehicles through
+//! flock-mavlink's offboard bridge (docs/flying.md).
+
+use std::io::Write;
+use std::net::SocketAddr;
+
+use flock_mavlink::{
+    Bridge, BridgeConfig, BridgeError, Event, Fault, Safety, StalePolicy, VehicleSpec,
+};
+
+/// Why `flock fly` failed.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum FlyError {
+    /// The bridge refused to start.
+    #[error("cannot fly: {0}")]
+    Refused(#[from] BridgeError),
+    /// A fault stopped the flight (the autopilots' failsafes have the vehicles).
+    #[error(
+        "the flight stopped: {0}; no more setpoints are sent, the autopilots' offboard-loss failsafes take over"
+    )]
+    Fault(Fault),
+}
+
+/// `flock fly`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct FlyArgs {
+    /// A quadrotor scenario file, or the name of a built-in one.
+    scenario: String,
+    /// A vehicle to fly: AGENT=CONNECTION[@SYSID], with AGENT numbered from 1
+    /// and CONNECTION udpin:HOST:PORT (listen; PX4 SITL: udpin:127.0.0.1:14540),
+    /// udpout:HOST:PORT or udp:HOST:PORT (send to the vehicle). Repeat for
+    /// several vehicles.
+    #[arg(long = "vehicle", value_name = "AGENT=CONNECTION", required = true, value_parser = parse_vehicle)]
+    vehicles: Vec<VehicleSpec>,
+    /// Arm the vehicles and switch them to offboard mode (PX4 Offboard,
+    /// ArduPilot GUIDED_NOGPS) once setpoints stream. Without it the bridge
+    /// streams neutral setpoints and waits for the operator to do both.
+    #[arg(long)]
+    arm: bool,
+    /// Setpoint rate (Hz).
+    #[arg(long, value_name = "HZ", default_value_t = flock_mavlink::DEFAULT_RATE)]
+    rate: f64,
+    /// Where this bridge receives the other bridges' (γ, γ̇) messages.
+    #[arg(long, value_name = "HOST:PORT")]
+    listen: Option<SocketAddr>,
+    /// The other bridges' listen addresses, to send this bridge's agents'
+    /// (γ, γ̇) to (comma-separated or repeated).
+    #[arg(long, value_name = "HOST:PORT", value_delimiter = ',')]
+    neighbours: Vec<SocketAddr>,
+    /// The autopilot's hover throttle in [0, 1] (PX4 MPC_THR_HOVER, ArduPilot
+    /// MOT_THST_HOVER); default m g / T_max of the scenario.
+    #[arg(long, value_name = "FRACTION")]
+    hover_thrust: Option<f64>,
+    /// What a neighbour silent for longer than --neighbour-timeout counts as.
+    #[arg(long, default_value = "hold", value_parser = ["hold", "extrapolate", "drop"])]
+    stale: String,
+    /// Seconds of silence after which a neighbour is stale.
+    #[arg(long, value_name = "S", default_value_t = 0.5)]
+    neighbour_timeout: f64,
+    /// Seconds without position or attitude telemetry after which the bridge stops.
+    #[arg(long, value_name = "S", default_value_t = 0.5)]
+    telemetry_timeout: f64,
+    /// Seconds to wait for the vehicles to appear.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    connect_timeout: f64,
+    /// Altitude floor (m above the local origin), enforced once a vehicle is above it.
+    #[arg(long, value_name = "M", default_value_t = Safety::default().altitude_floor)]
+    floor: f64,
+    /// Altitude ceiling (m).
+    #[arg(long, value_name = "M", default_value_t = Safety::default().altitude_ceiling)]
+    ceiling: f64,
+    /// Geofence radius around the local origin (m).
+    #[arg(long, value_name = "M", default_value_t = Safety::default().geofence_radius)]
+    geofence: f64,
+    /// Flight time (s) after which setpoints stop; default the scenario's duration.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+}
+
+fn parse_vehicle(text: &str) -> Result<VehicleSpec, String> {
+    VehicleSpec::parse(text).map_err(|e| e.to_string())
+}
+
+/// One line per event.
+fn describe(event: &Event) -> String {
+    match event {
+        Event::Connected {
+            agent,
+            system_id,
+            autopilot,
+        } => format!("agent {agent}: connected to system {system_id} ({autopilot})"),
+        Event::Requested {
+            agent,
+            what,
+            attempt,
+        } => format!("agent {agent}: requested {what} (attempt {attempt})"),
+        Event::Refused {
+            agent,
+            command,
+            result,
+        } => format!("agent {agent}: {command} answered {result}"),
+        Event::Flying { agent, .. } => {
+            format!("agent {agent}: armed and in offboard mode, the law is flying it")
+        }
+        Event::Finished { agent, .. } => {
+            format!("agent {agent}: flight time over, setpoints stopped")
+        }
+        Event::Fault(fault) => format!("fault: {fault}"),
+        Event::NeighbourStale { agent, age } => {
+            format!("neighbour {agent}: silent for {age:.2} s, now stale")
+        }
+        Event::NeighbourBack { agent } => format!("neighbour {agent}: heard again"),
+        Event::Garbage { source, bytes } => format!("{source}: ignored {bytes} bytes of garbage"),
+        Event::BadNeighbourMessage(e) => format!("neighbour socket: ignored a message: {e}"),
+        Event::Impostor { agent } => {
+            format!("neighbour socket: ignored a message claiming agent {agent}, flown here")
+        }
+        Event::Foreign { source, from } => format!("{source}: ignored a datagram from {from}"),
+        Event::Io { source, message } => format!("{source}: {message}"),
+        Event::Overflow { dropped } => format!("({dropped} events dropped)"),
+    }
+}
+
+/// `flock fly`.
+pub(crate) fn fly(out: &mut dyn Write, args: &FlyArgs) -> Result<(), crate::error::CliError> {
+    let scenario = flock_sim::load(&args.scenario)?;
+    let mut config = BridgeConfig::new(args.vehicles.clone());
+    config.arm = args.arm;
+    config.rate = args.rate;
+    config.telemetry_rate = Some(args.rate);
+    config.hover_fraction = args.hover_thrust;
+    config.neighbour_listen = args.listen;
+    config.neighbour_peers = args.neighbours.clone();
+    config.stale_policy = StalePolicy::from_name(&args.stale).unwrap_or_default();
+    config.neighbour_timeout = args.neighbour_timeout;
+    config.telemetry_timeout = args.telemetry_timeout;
+    config.connect_timeout = args.connect_timeout;
+    config.safety = Safety {
+        altitude_floor: args.floor,
+        altitude_ceiling: args.ceiling,
+        geofence_radius: args.geofence,
+        ..Safety::default()
+    };
+    config.duration = args.duration;
+    let mut bridge = Bridge::new(&scenario, config).map_err(FlyError::from)?;
+    let map = bridge.thrust_map();
+    let agents: Vec<String> = args
+        .vehicles
+        .iter()
+        .map(|v| format!("{}={}", v.agent + 1, v.endpoint))
+        .collect();
+    writeln!(
+        out,
+        "flying {} ({} s): {}; {} Hz; thrust u = {:.4} T / {:.4} N (full scale {:.3} N); {}",
+        scenario.name,
+        bridge.duration(),
+        agents.join(", "),
+        args.rate,
+        map.hover_fraction(),
+        map.hover_thrust(),
+        map.full_scale(),
+        if args.arm {
+            "arming and engaging offboard once setpoints stream"
+        } else {
+            "waiting for the operator to arm and engage offboard"
+        }
+    )?;
+    out.flush()?;
+    let start = std::time::Instant::now();
+    let mut write_error = None;
+    let fault = bridge.run_realtime(None, |event| {
+        let line = format!(
+            "[{:8.3} s] {}",
+            start.elapsed().as_secs_f64(),
+            describe(event)
+        );
+        if write_error.is_none()
+            && let Err(e) = writeln!(out, "{line}").and_then(|()| out.flush())
+        {
+            write_error = Some(e);
+        }
+    });
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    match fault {
+        Some(fault) => Err(FlyError::Fault(fault).into()),
+        None => {
+            writeln!(out, "done: every vehicle flew its {} s", bridge.duration())?;
+            Ok(())
+        }
+    }
+}
