@@ -81,6 +81,16 @@
 //! `|R₃₃| = |cos φ cos θ| <` [`YAW_SINGULARITY`] (body z axis horizontal) the yaw
 //! term is dropped (`n = 0`): the output stays finite and `B ζ = b` still holds.
 //!
+//! # Velocity corrections (for a safety layer)
+//!
+//! [`QuadrotorController::control_corrected`] and [`UnicycleController::control_corrected`]
+//! add an inertial correction `Δ` to the velocity the law assigns (the backstepping virtual
+//! velocity `t₁ v_d − k_e e + RᵀΔ`; the offset point's velocity `R(t v_d − K_e e) + Δ`). For
+//! the quadrotor, `Δ̇` enters `h₀` as `−RᵀΔ̇` (nothing changes in `h₀` for `Δ` held constant)
+//! and `V̇ = −k_e|e|² − k_Φ|Φ'|² − k_γz² + eᵀδ + eᵀRᵀΔ`; for the unicycle
+//! `V̇ = −eᵀK_e e − k_γz² + eᵀRᵀΔ`. With `Δ = 0` both are the plain laws, bit for bit.
+//! `flock-safety` computes `Δ` from control barrier functions.
+//!
 //! # Timing (SCENARIOS.md `timing`)
 //!
 //! In [`Timing::PathFollowing`] the laws return the `γ̈` above and the caller

@@ -1,4 +1,5 @@
-//! Vehicle models (integrator, unicycle, quadrotor on SO(3)), input saturation and RK4.
+//! Vehicle models (integrator, unicycle, quadrotor on SO(3); opt-in drag, rotational dynamics
+//! with an inner rate loop, ground), input saturation and RK4.
 //!
 //! This crate is the plant of the simulation: it integrates each vehicle over
 //! one sample with its input held. It knows nothing about paths, controllers
@@ -29,6 +30,43 @@
 //!   Inputs: collective thrust `T ≥ 0` along −z_B and the body rates `ω`
 //!   (tracked by a low-level flight controller, as in the thesis). With a
 //!   level attitude, `ω = 0`, `v = 0`, `T = m g` is an equilibrium.
+//!
+//! * [`RigidQuadrotor`]: the quadrotor with opt-in physics beyond the thesis
+//!   (its future work: "inertia and drag must be added"), see below.
+//! * [`RigidBody`]: Euler's equations `J ω̇ = −ω × Jω + τ` on SO(3) with a
+//!   torque input (the rotational core of [`RigidQuadrotor`]).
+//!
+//! # Opt-in physics ([`Realism`])
+//!
+//! [`RigidQuadrotor`] keeps the input `(T_c, ω_c)` of MATH.md §4 (what the
+//! path-following law commands) and the state `(p, R, v)` the law reads
+//! ([`RigidQuadrotorState::base`]), and adds, each optional:
+//!
+//! ```text
+//! v̇ = −ω × v + g Rᵀe3 − (T/m) e3 + F_drag(v)/m,   F_drag = −D_lin ∘ v − D_quad ∘ |v| ∘ v
+//! J ω̇ = −ω × Jω + τ,   τ = ω × Jω + J (ω_bw (ω_c − ω) + k_I ξ),   ξ̇ = ω_c − ω
+//! Ṫ = (T_c − T) / τ_T
+//! ground: after each step, if z > 0 then z ← 0 and the velocity is zeroed
+//! ```
+//!
+//! * [`Drag`]: per body axis, linear (N·s/m) and quadratic (N·s²/m²)
+//!   coefficients; the air is at rest, so the airspeed is `v`.
+//! * [`RotorDynamics`]: validated [`Inertia`] `J` (symmetric positive definite,
+//!   kg·m², body frame), a P or PI body-rate loop of bandwidth `ω_bw` (rad/s;
+//!   with `k_I = 0` the rate error decays as `exp(−ω_bw t)`; the integral gain
+//!   `k_I` (1/s²) removes the lag `ω̇_c/ω_bw` behind ramping commands), and an
+//!   optional first-order thrust lag `τ_T` (s). The actual `ω`, `T` and `ξ`
+//!   become states.
+//! * [`Realism::ground`]: NED altitude never below 0 ([`apply_ground_contact`]:
+//!   inelastic, sticking; a vehicle on the ground stays there until the
+//!   vertical component of thrust exceeds its weight).
+//!
+//! With [`Realism::NONE`] (and with the ground alone, as long as the vehicle
+//! never touches it) the step is [`Quadrotor`]'s closed form, bit for bit;
+//! otherwise it is the textbook RK4 on all 22 states with SO(3) upkeep, and
+//! [`RigidQuadrotor::check_step`] rejects steps longer than
+//! `1 / max(ω_bw, √k_I, 1/τ_T)`. Invalid parameters are [`RealismError`]s (a
+//! separate enum, so code matching [`DynamicsError`] is unaffected).
 //!
 //! # Frames
 //!
@@ -127,6 +165,11 @@
 //! | `sin φ, cos φ, sin θ, cos θ` | [`RollPitchTrig`] |
 //! | `v_max`, `ω_max` (unicycle) | [`UnicycleLimits`]`::{speed, turn_rate}` |
 //! | `T_max`, `ω_max,i` (quadrotor) | [`QuadrotorLimits`]`::{thrust_max, rates}` |
+//! | `D_lin`, `D_quad` | [`Drag::linear_coefficients`], [`Drag::quadratic_coefficients`] |
+//! | `J`, `J⁻¹` | [`Inertia::matrix`], [`Inertia::inverse`] |
+//! | `ω_bw`, `k_I`, `τ_T` | [`RotorDynamics::rate_bandwidth`], [`RotorDynamics::integral`], [`RotorDynamics::thrust_lag`] |
+//! | `τ` (inner loop) | [`RotorDynamics::rate_torque`] |
+//! | actual `ω`, `T`, `ξ` | [`RigidQuadrotorState`]`::{omega, thrust, rate_integral}` |
 //!
 //! # Example
 //!
@@ -164,6 +207,43 @@
 //! assert!((state.position - Vector3::new(0.0, 0.0, -5.0)).norm() < 1e-12);
 //! assert!((flock_dynamics::euler_zyx(&state.attitude).yaw - 0.5).abs() < 1e-12);
 //! assert!(state.orthonormality_error() < 1e-15);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! The same drone with drag, a 20 rad/s rate loop and the ground, starting on
+//! the ground with its motors off: below its weight it stays put; once the
+//! commanded thrust exceeds `m g` it lifts off, and the body rates follow
+//! their command with the loop's time constant `1/ω_bw = 50 ms`.
+//!
+//! ```
+//! use flock_dynamics::{
+//!     Drag, Inertia, Quadrotor, QuadrotorInput, Realism, RigidQuadrotor, RigidQuadrotorState,
+//!     RotorDynamics, rk4_step,
+//! };
+//! use nalgebra::Vector3;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let realism = Realism {
+//!     drag: Some(Drag::new(Vector3::new(0.25, 0.25, 0.3), Vector3::new(0.03, 0.03, 0.05))?),
+//!     rotation: Some(RotorDynamics::new(Inertia::diagonal(7.5e-3, 7.5e-3, 1.3e-2)?, 20.0, 0.0, None)?),
+//!     ground: true,
+//! };
+//! let drone = RigidQuadrotor::new(Quadrotor::new(0.65, 9.81)?, realism);
+//! drone.check_step(1e-3)?;
+//! let mut state = RigidQuadrotorState::at_rest(Vector3::zeros(), 0.0);
+//! let idle = QuadrotorInput { thrust: 5.0, omega: Vector3::zeros() }; // < m g = 6.38 N
+//! for _ in 0..1000 {
+//!     state = rk4_step(&drone, &state, &idle, 1e-3);
+//! }
+//! assert_eq!(state.base.position, Vector3::zeros());
+//! let climb = QuadrotorInput { thrust: 8.0, omega: Vector3::new(0.0, 0.0, 0.5) };
+//! for _ in 0..50 {
+//!     state = rk4_step(&drone, &state, &climb, 1e-3);
+//! }
+//! assert!(state.base.position.z < 0.0);
+//! // One time constant: the yaw rate has covered 1 − e⁻¹ of its step.
+//! assert!((state.omega.z - 0.5 * (1.0 - (-1.0f64).exp())).abs() < 1e-6);
 //! # Ok(())
 //! # }
 //! ```
