@@ -555,3 +555,52 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod large {
+    use super::*;
+
+    /// 100,000 agents: the grid's pairs agree with a sort-and-sweep along x (a
+    /// different O(n log n) algorithm), and the rebuild allocates nothing the
+    /// second time.
+    #[test]
+    fn hundred_thousand_agents_match_sort_and_sweep() {
+        let n = 100_000;
+        let mut seed: u64 = 7;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let positions: Vec<_> = (0..n)
+            .map(|_| Vector3::new(400.0 * next(), 400.0 * next(), -30.0 * next()))
+            .collect();
+        let radius = 2.5;
+        let mut grid = NeighbourGrid::new(radius).unwrap();
+        grid.rebuild(&positions).unwrap();
+        let capacity = grid.entries.capacity();
+        grid.rebuild(&positions).unwrap();
+        assert_eq!(grid.entries.capacity(), capacity);
+        let mut pairs = Vec::new();
+        grid.for_each_pair(|i, j, _| pairs.push((i, j)));
+        pairs.sort_unstable();
+
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| positions[a].x.total_cmp(&positions[b].x));
+        let mut swept = Vec::new();
+        for (k, &i) in order.iter().enumerate() {
+            for &j in &order[k + 1..] {
+                if positions[j].x - positions[i].x > radius {
+                    break;
+                }
+                if (positions[i] - positions[j]).norm_squared() <= radius * radius {
+                    swept.push((i.min(j), i.max(j)));
+                }
+            }
+        }
+        swept.sort_unstable();
+        assert!(pairs.len() > 10_000, "{}", pairs.len());
+        assert!(pairs == swept, "{} vs {} pairs", pairs.len(), swept.len());
+    }
+}
