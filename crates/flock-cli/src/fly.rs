@@ -51,9 +51,10 @@ pub(crate) struct FlyArgs {
     /// MOT_THST_HOVER); default m g / T_max of the scenario.
     #[arg(long, value_name = "FRACTION")]
     hover_thrust: Option<f64>,
-    /// What a neighbour silent for longer than --neighbour-timeout counts as.
-    #[arg(long, default_value = "hold", value_parser = ["hold", "extrapolate", "drop"])]
-    stale: String,
+    /// What a neighbour silent for longer than --neighbour-timeout counts as;
+    /// default the scenario's [network] receive (hold or extrapolate), else hold.
+    #[arg(long, value_parser = ["hold", "extrapolate", "drop"])]
+    stale: Option<String>,
     /// Seconds of silence after which a neighbour is stale.
     #[arg(long, value_name = "S", default_value_t = 0.5)]
     neighbour_timeout: f64,
@@ -131,7 +132,10 @@ pub(crate) fn fly(out: &mut dyn Write, args: &FlyArgs) -> Result<(), crate::erro
     config.hover_fraction = args.hover_thrust;
     config.neighbour_listen = args.listen;
     config.neighbour_peers = args.neighbours.clone();
-    config.stale_policy = StalePolicy::from_name(&args.stale).unwrap_or_default();
+    config.stale_policy = match args.stale.as_deref().and_then(StalePolicy::from_name) {
+        Some(policy) => policy,
+        None => flock_mavlink::scenario_stale_policy(&scenario),
+    };
     config.neighbour_timeout = args.neighbour_timeout;
     config.telemetry_timeout = args.telemetry_timeout;
     config.connect_timeout = args.connect_timeout;
@@ -151,7 +155,7 @@ pub(crate) fn fly(out: &mut dyn Write, args: &FlyArgs) -> Result<(), crate::erro
         .collect();
     writeln!(
         out,
-        "flying {} ({} s): {}; {} Hz; thrust u = {:.4} T / {:.4} N (full scale {:.3} N); {}",
+        "flying {} ({} s): {}; {} Hz; thrust u = {:.4} T / {:.4} N (full scale {:.3} N); stale neighbours: {}; {}",
         scenario.name,
         bridge.duration(),
         agents.join(", "),
@@ -159,6 +163,7 @@ pub(crate) fn fly(out: &mut dyn Write, args: &FlyArgs) -> Result<(), crate::erro
         map.hover_fraction(),
         map.hover_thrust(),
         map.full_scale(),
+        bridge.config().stale_policy.name(),
         if args.arm {
             "arming and engaging offboard once setpoints stream"
         } else {

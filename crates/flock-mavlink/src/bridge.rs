@@ -36,6 +36,18 @@ const EVENT_CAPACITY: usize = 1024;
 const LOCAL_POSITION_NED_ID: u32 = 32;
 const ATTITUDE_QUATERNION_ID: u32 = 31;
 
+/// The stale policy a scenario asks for: its `[network] receive` key
+/// (`extrapolate` → [`StalePolicy::Extrapolate`]; `hold`, or no `[network]`, →
+/// [`StalePolicy::Hold`]). The model's other keys (delay, loss, events, range,
+/// switches, leave and join) describe a simulated network; flying, the real one
+/// takes their place.
+pub fn scenario_stale_policy(scenario: &Scenario) -> StalePolicy {
+    match scenario.network.as_ref().map(|n| n.receive) {
+        Some(flock_sim::Receive::Extrapolate) => StalePolicy::Extrapolate,
+        _ => StalePolicy::Hold,
+    }
+}
+
 /// One vehicle to fly: which agent of the scenario, where its MAVLink stream
 /// is, and (optionally) its system id.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -1767,6 +1779,17 @@ impl Bridge {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_scenario_network_sets_the_default_stale_policy() {
+        let mut s = flock_sim::load("quad_pf").unwrap();
+        assert_eq!(scenario_stale_policy(&s), StalePolicy::Hold);
+        s.network = Some(flock_sim::Network {
+            receive: flock_sim::Receive::Extrapolate,
+            ..flock_sim::Network::default()
+        });
+        assert_eq!(scenario_stale_policy(&s), StalePolicy::Extrapolate);
+    }
 
     #[test]
     fn vehicle_specs() {

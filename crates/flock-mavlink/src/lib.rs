@@ -114,7 +114,7 @@ pub use autopilot::{
 };
 pub use bridge::{
     AgentStatus, Bridge, BridgeConfig, BridgeStats, DEFAULT_RATE, MAX_RATE, Phase,
-    RATE_THRUST_TYPE_MASK, Safety, Setpoint, VehicleSpec,
+    RATE_THRUST_TYPE_MASK, Safety, Setpoint, VehicleSpec, scenario_stale_policy,
 };
 pub use emulator::{Emulator, EmulatorConfig, EmulatorStats, ReceivedSetpoint};
 pub use error::{BridgeError, EmulatorError, Event, Fault, Source};
