@@ -25,8 +25,11 @@ fn text(bytes: &[u8]) -> String {
 #[test]
 fn flies_an_emulated_vehicle_in_real_time() {
     let scenario = flock_sim::load("quad_pf").unwrap();
-    let mut emulator =
-        Emulator::new(EmulatorConfig::for_agent(&scenario, 0, None).unwrap()).unwrap();
+    let mut config = EmulatorConfig::for_agent(&scenario, 0, None).unwrap();
+    // Real time on a shared machine: a stalled process must not read as a
+    // lost setpoint stream or lost telemetry (flock-mavlink tests those).
+    config.offboard_loss_timeout = 5.0;
+    let mut emulator = Emulator::new(config).unwrap();
     let vehicle = format!("1=udp:{}", emulator.local_addr());
     let stop = AtomicBool::new(false);
     let (out, climbed) = std::thread::scope(|scope| {
@@ -42,6 +45,8 @@ fn flies_an_emulated_vehicle_in_real_time() {
             "--arm",
             "--duration",
             "1.5",
+            "--telemetry-timeout",
+            "5",
         ]);
         stop.store(true, Ordering::Relaxed);
         (out, runner.join().unwrap())

@@ -107,6 +107,10 @@ fn pymavlink_vehicle_and_flock_understand_each_other() {
         system_id: Some(1),
     }]);
     config.arm = true;
+    // Real time on a shared machine: a stall of the test thread must not read
+    // as lost telemetry (the timeouts have their own tests).
+    config.telemetry_timeout = 5.0;
+    config.heartbeat_timeout = 10.0;
     let mut bridge = Bridge::new(&scenario, config).unwrap();
     assert!((bridge.thrust_map().hover_fraction() - hover).abs() < 1e-15);
     // Real time at 100 Hz until the script is done (it stops after 100 flying
