@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{Row, direct, flock, fly, scenario};
+use common::{Row, direct, flock, fly, partitioned, scenario};
 
 /// MATH.md §4: the settled position error on a circle, |δ| / (k_e + 1/k_Φ).
 const BALL: f64 = 0.5 / (5.0 + 1.0 / 0.1);
@@ -115,4 +115,34 @@ fn at_one_kilohertz_the_bridge_flies_the_thesis_simulation() {
     }
     eprintln!("max |p − p_sim(1 ms)| at 1 kHz over 5 s: {worst:.3e} m");
     assert!(worst < 1e-5, "{worst}");
+}
+
+#[test]
+fn how_the_agents_are_split_across_bridges_changes_nothing() {
+    // Six bridges of one drone, two of three, one of six: neighbours in the
+    // same bridge are read directly, the others over UDP, and the flights are
+    // the same bit for bit.
+    let s = scenario("quad_cpf_complete", 8.0);
+    let runs: Vec<Vec<Vec<Row>>> = [
+        vec![&[0][..], &[1], &[2], &[3], &[4], &[5]],
+        vec![&[0, 1, 2][..], &[3, 4, 5]],
+        vec![&[0, 1, 2, 3, 4, 5][..]],
+    ]
+    .iter()
+    .map(|groups| {
+        let mut run = partitioned(&s, 100.0, groups);
+        let rows = fly(&mut run, 12.0);
+        assert!(run.bridges.iter().all(|b| b.fault().is_none()));
+        rows
+    })
+    .collect();
+    for other in &runs[1..] {
+        for (a, b) in runs[0].iter().zip(other) {
+            assert_eq!(a.len(), 800);
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(b) {
+                assert_eq!((x.tick, x.position, x.gamma), (y.tick, y.position, y.gamma));
+            }
+        }
+    }
 }

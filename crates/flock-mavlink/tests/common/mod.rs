@@ -84,6 +84,47 @@ pub(crate) fn flock_with(
     Lockstep::new(bridges, vehicles, rate, wait)
 }
 
+/// Bridges flying `groups` of agents each (as if each group shared a companion
+/// computer), exchanging `(γ, γ̇)` between groups over loopback UDP.
+pub(crate) fn partitioned(scenario: &Scenario, rate: f64, groups: &[&[usize]]) -> Lockstep {
+    let sockets: Vec<UdpSocket> = groups
+        .iter()
+        .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+        .collect();
+    let addresses: Vec<_> = sockets.iter().map(|s| s.local_addr().unwrap()).collect();
+    let mut bridges = Vec::new();
+    let mut vehicles = Vec::new();
+    for (g, (group, socket)) in groups.iter().zip(sockets).enumerate() {
+        let mut specs = Vec::new();
+        for &i in *group {
+            let mut emulated = EmulatorConfig::for_agent(scenario, i, None).unwrap();
+            emulated.position_rate = rate;
+            emulated.attitude_rate = rate;
+            let emulator = Emulator::new(emulated).unwrap();
+            specs.push(VehicleSpec {
+                agent: i,
+                endpoint: Endpoint::UdpOut(emulator.local_addr()),
+                system_id: Some(i as u8 + 1),
+            });
+            vehicles.push(LockstepVehicle {
+                emulator,
+                bridge: g,
+                agent: i,
+            });
+        }
+        let mut config = BridgeConfig::new(specs);
+        config.arm = true;
+        config.rate = rate;
+        config.telemetry_rate = Some(rate);
+        config.neighbour_peers = (0..groups.len())
+            .filter(|&h| h != g)
+            .map(|h| addresses[h])
+            .collect();
+        bridges.push(Bridge::with_neighbour_socket(scenario, config, socket).unwrap());
+    }
+    Lockstep::new(bridges, vehicles, rate, WAIT)
+}
+
 /// What a flight recorded of one agent at one tick of flight.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Row {
@@ -96,7 +137,7 @@ pub(crate) struct Row {
 }
 
 /// Runs `run` until every bridge is done (or `limit` s of simulated time),
-/// recording every flying agent at every tick (agent `i` of bridge `i`).
+/// recording every flying agent at every tick (`out[agent]`).
 pub(crate) fn fly(run: &mut Lockstep, limit: f64) -> Vec<Vec<Row>> {
     let n = run.vehicles.len();
     let mut rows = vec![Vec::new(); n];
@@ -107,8 +148,9 @@ pub(crate) fn fly(run: &mut Lockstep, limit: f64) -> Vec<Vec<Row>> {
             // The rows of tick k, written after the tick ran: the telemetry
             // the law used at t_k.
             let k = run.tick_count() - 1;
-            for (i, out) in rows.iter_mut().enumerate() {
-                let Some(s) = run.bridges[i].status(i) else {
+            for v in &run.vehicles {
+                let (i, out) = (v.agent, &mut rows[v.agent]);
+                let Some(s) = run.bridges[v.bridge].status(i) else {
                     continue;
                 };
                 if s.phase != Phase::Flying {
