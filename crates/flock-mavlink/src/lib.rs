@@ -60,7 +60,10 @@
 //!
 //! [`Emulator`] puts flock-dynamics' quadrotor behind a real MAVLink UDP
 //! endpoint that behaves like a PX4 vehicle in offboard mode; [`Lockstep`]
-//! steps bridges and emulators on one simulated clock, deterministically.
+//! steps bridges and emulators on one simulated clock, deterministically. The
+//! `flock-emulator` binary runs emulators in real time for `flock fly`;
+//! `docs/flying.md` covers PX4 and ArduPilot SITL, real vehicles and the thrust
+//! calibration.
 //!
 //! # Example
 //!
