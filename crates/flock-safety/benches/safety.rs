@@ -12,10 +12,7 @@ use nalgebra::Vector3;
 
 /// d_safe 1 m, α 2 /s, speeds ≤ 2 m/s: interaction radius 2 + √5 = 4.24 m.
 fn params() -> SafetyParams {
-    SafetyParams {
-        swerve: 0.5,
-        ..SafetyParams::new(1.0, 2.0, 2.0).unwrap()
-    }
+    SafetyParams::new(1.0, 2.0, 2.0).unwrap()
 }
 
 /// `n` agents on a cubic lattice of spacing 3.4 m, 8 layers deep, each jittered by up

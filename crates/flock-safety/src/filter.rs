@@ -65,7 +65,8 @@ impl SafetyParams {
     /// The defaults for a safe distance `d_safe`, a gain `alpha` and the
     /// largest speed an agent's nominal velocity reaches (m/s): reciprocal
     /// share ½, radius [`SafetyParams::radius_for`]`(d_safe, alpha / 2,
-    /// max_speed)`, no ground barrier, 200 sweeps, tolerance 1e-12.
+    /// max_speed)`, no ground barrier, 200 sweeps, swerve ½ (set it to 0 for
+    /// the plain minimal-norm correction), tolerance 1e-12.
     ///
     /// # Errors
     /// As [`SafetyParams::validate`].
@@ -81,7 +82,7 @@ impl SafetyParams {
             radius: Self::radius_for(d_safe, share * alpha, max_speed),
             ground: None,
             max_sweeps: 200,
-            swerve: 0.0,
+            swerve: 0.5,
             tolerance: 1e-12,
         };
         params.validate()?;
@@ -204,9 +205,10 @@ pub enum FilterStatus {
     ClosedForm,
     /// The QP was solved by Hildreth's method in this many sweeps.
     Solved(usize),
-    /// The sweep budget ran out (typically an infeasible set of constraints:
-    /// an agent squeezed from opposite sides); the correction is the last
-    /// iterate, which satisfies at least the last constraint projected on.
+    /// The sweep budget ran out and (for more than ten constraints) no exact
+    /// active set was found, or the constraints are infeasible (an agent
+    /// squeezed from opposite sides); the correction is the last iterate,
+    /// which satisfies at least the last constraint projected on.
     NotConverged,
 }
 
@@ -521,10 +523,9 @@ impl Builder<'_> {
 ///
 /// Its convergence is linear and slow when active constraints are nearly
 /// opposite (rate `cos²` of the angle between them), but the active set
-/// settles early. So after each sweep the iterate is **polished**: with the
-/// constraints of positive `λ` (at most three, in R³) taken as equalities,
-/// `Δ = A_Sᵀ μ`, `A_S A_Sᵀ μ = c_S`; if `μ ≥ 0` and every constraint holds,
-/// that `Δ` satisfies the KKT conditions and is the exact optimum.
+/// settles early. So after each sweep the iterate is **polished** ([`polish`]):
+/// small subsets of the constraints with positive `λ` are solved as
+/// equalities, and one that satisfies the KKT conditions is the exact optimum.
 fn hildreth(
     constraints: &[HalfSpace],
     max_sweeps: usize,
@@ -550,65 +551,113 @@ fn hildreth(
             return (exact, FilterStatus::Solved(sweep));
         }
     }
+    // Slow to converge (nearly opposite constraints): for a small set, every
+    // subset of at most three (≤ 175 for ten constraints).
+    if constraints.len() <= ENUMERATE_MAX {
+        let all: [usize; ENUMERATE_MAX] = std::array::from_fn(|k| k);
+        if let Some(exact) = kkt_point(constraints, &all[..constraints.len()], tolerance) {
+            return (exact, FilterStatus::Solved(max_sweeps));
+        }
+    }
     (delta, FilterStatus::NotConverged)
 }
 
-/// The exact optimum on the active set `{k : λ_k > 0}`, if it has at most
-/// three linearly independent members and passes the KKT check (`μ ≥ 0`,
-/// every constraint satisfied to `tolerance`).
+/// Up to this many constraints, a QP that Hildreth has not solved within its
+/// sweeps is solved by enumerating the active sets.
+const ENUMERATE_MAX: usize = 10;
+
+/// The exact optimum from Hildreth's current multipliers: the optimum's
+/// active set lies (once Hildreth is close) among the constraints with
+/// `λ_k > 0`, and has at most three linearly independent members in R³. So
+/// each subset of at most three of them (when there are at most
+/// [`POLISH_CANDIDATES`]) is taken as equalities, `Δ = A_Sᵀ μ`,
+/// `A_S A_Sᵀ μ = c_S`, and kept if it passes the KKT check (`μ ≥ 0`, every
+/// constraint satisfied to `tolerance`): for a strictly convex problem a KKT
+/// point is the optimum.
 fn polish(
     constraints: &[HalfSpace],
     lambda: &[f64; MAX_CONSTRAINTS],
     tolerance: f64,
 ) -> Option<Vector3<f64>> {
-    let mut active = [0usize; 3];
+    let mut candidates = [0usize; POLISH_CANDIDATES];
     let mut count = 0;
     for (k, &l) in lambda.iter().take(constraints.len()).enumerate() {
         if l > 0.0 {
-            if count == 3 {
+            if count == POLISH_CANDIDATES {
                 return None;
             }
-            active[count] = k;
+            candidates[count] = k;
             count += 1;
         }
     }
-    let a = |i: usize| constraints[active[i]].a;
-    let c = |i: usize| constraints[active[i]].c;
-    let delta = match count {
-        0 => return None,
-        1 => a(0) * c(0),
-        2 => {
-            let g = nalgebra::Matrix2::new(1.0, a(0).dot(&a(1)), a(1).dot(&a(0)), 1.0);
-            let mu = g.try_inverse()? * nalgebra::Vector2::new(c(0), c(1));
-            if mu.min() < 0.0 {
-                return None;
-            }
-            a(0) * mu.x + a(1) * mu.y
-        }
-        _ => {
-            let m = nalgebra::Matrix3::from_columns(&[a(0), a(1), a(2)]);
-            let mu = m.tr_mul(&m).try_inverse()? * Vector3::new(c(0), c(1), c(2));
-            if mu.min() < 0.0 {
-                return None;
-            }
-            m * mu
-        }
-    };
-    let finite = delta.iter().all(|x| x.is_finite());
-    (finite
-        && constraints
-            .iter()
-            .all(|h| h.a.dot(&delta) >= h.c - tolerance))
-    .then_some(delta)
+    kkt_point(constraints, &candidates[..count], tolerance)
 }
+
+/// The first subset of at most three of `candidates` whose equality solution
+/// passes the KKT check (see [`polish`]).
+fn kkt_point(
+    constraints: &[HalfSpace],
+    candidates: &[usize],
+    tolerance: f64,
+) -> Option<Vector3<f64>> {
+    // Feasibility to rounding of the (possibly ill-conditioned) equality solve.
+    let kkt = |delta: Vector3<f64>| {
+        let slack = tolerance.max(1e-12 * (1.0 + delta.norm()));
+        (delta.iter().all(|x| x.is_finite())
+            && constraints
+                .iter()
+                .all(|h| h.a.dot(&delta) >= h.c - slack * (1.0 + h.c.abs())))
+        .then_some(delta)
+    };
+    let h = |k: usize| &constraints[k];
+    for (x, &i) in candidates.iter().enumerate() {
+        let (a, c) = (h(i).a, h(i).c);
+        if c >= 0.0
+            && let Some(d) = kkt(a * c)
+        {
+            return Some(d);
+        }
+        for (y, &j) in candidates.iter().enumerate().skip(x + 1) {
+            let g = nalgebra::Matrix2::new(1.0, a.dot(&h(j).a), a.dot(&h(j).a), 1.0);
+            if let Some(inv) = g.try_inverse() {
+                let mu = inv * nalgebra::Vector2::new(c, h(j).c);
+                if mu.min() >= 0.0
+                    && let Some(d) = kkt(a * mu.x + h(j).a * mu.y)
+                {
+                    return Some(d);
+                }
+            }
+            for &k in candidates.iter().skip(y + 1) {
+                let m = nalgebra::Matrix3::from_columns(&[a, h(j).a, h(k).a]);
+                if let Some(inv) = m.tr_mul(&m).try_inverse() {
+                    let mu = inv * Vector3::new(c, h(j).c, h(k).c);
+                    if mu.min() >= 0.0
+                        && let Some(d) = kkt(m * mu)
+                    {
+                        return Some(d);
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+/// At most this many constraints with positive multipliers are polished
+/// (41 subsets of up to three).
+const POLISH_CANDIDATES: usize = 6;
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The plain minimal-norm filter (no swerve).
     fn params() -> SafetyParams {
-        SafetyParams::new(1.0, 1.0, 4.0).unwrap()
+        SafetyParams {
+            swerve: 0.0,
+            ..SafetyParams::new(1.0, 1.0, 4.0).unwrap()
+        }
     }
 
     #[test]
@@ -710,6 +759,29 @@ mod tests {
         // An obstacle leaves the whole constraint to the agent.
         let alone = filter.filter(pi, ui, [Neighbour::obstacle(pj, uj)]);
         assert!((2.0 * (pi - pj).dot(&(alone.velocity - uj)) + 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn swerve_turns_both_agents_to_their_right_and_stays_safe() {
+        let filter = SafetyFilter::new(SafetyParams {
+            swerve: 0.5,
+            ..params()
+        })
+        .unwrap();
+        // Exactly head-on along x (NED: x north, y east), 2 m apart.
+        let (pi, pj) = (Vector3::zeros(), Vector3::new(2.0, 0.0, 0.0));
+        let (ui, uj) = (Vector3::new(1.0, 0.0, 0.0), Vector3::new(-1.0, 0.0, 0.0));
+        let a = filter.filter(pi, ui, [Neighbour::new(pj)]);
+        let b = filter.filter(pj, uj, [Neighbour::new(pi)]);
+        // Northbound turns east (+y), southbound west (−y): they pass port to port.
+        assert!(a.correction.y > 0.0 && b.correction.y < 0.0, "{a:?} {b:?}");
+        // Each still keeps its share of the barrier.
+        for (p, q, out) in [(pi, pj, a), (pj, pi, b)] {
+            assert!(2.0 * (p - q).dot(&out.velocity) >= -1.5 - 1e-12);
+        }
+        // Nothing violated: no bias, the nominal velocity unchanged.
+        let far = filter.filter(pi, ui, [Neighbour::new(Vector3::new(-20.0, 0.0, 0.0))]);
+        assert_eq!(far.velocity, ui);
     }
 
     #[test]

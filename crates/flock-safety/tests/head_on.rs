@@ -148,14 +148,13 @@ fn head_on(
     outcome
 }
 
-/// α = 1 /s, speeds up to 3 m/s, swerve ½, a 0.5 m minimum altitude for good measure.
+/// α = 1 /s, speeds up to 3 m/s, swerve ½ (the default), a 0.5 m minimum altitude for good measure.
 fn layer_params() -> SafetyParams {
     SafetyParams {
         ground: Some(GroundBarrier {
             min_altitude: 0.5,
             alpha: 1.0,
         }),
-        swerve: 0.5,
         ..SafetyParams::new(D_SAFE, 1.0, 3.0).unwrap()
     }
 }
@@ -268,10 +267,7 @@ fn unicycles_head_on(layer: bool) -> (f64, f64, [f64; 2]) {
             theta: std::f64::consts::PI,
         },
     ];
-    let params = SafetyParams {
-        swerve: 0.5,
-        ..SafetyParams::new(D_SAFE + 1.0, 1.0, 3.0).unwrap()
-    };
+    let params = SafetyParams::new(D_SAFE + 1.0, 1.0, 3.0).unwrap();
     let mut safety = SafetyLayer::new(params).unwrap();
     let speed = SpeedAssignment::constant(1.0);
     let (mut gamma, mut gamma_dot) = ([0.0; 2], [0.0; 2]);
