@@ -53,11 +53,6 @@ fn head_on(
     realism: Realism,
     duration: f64,
 ) -> Outcome {
-    let (mass, gravity) = (0.65, 9.81);
-    let ctrl =
-        QuadrotorController::new(thesis_gains(), mass, gravity, Timing::PathFollowing).unwrap();
-    let model = RigidQuadrotor::new(Quadrotor::new(mass, gravity).unwrap(), realism);
-    let limits = QuadrotorLimits::symmetric(20.0, 1.57).unwrap();
     let paths = [
         Path3::line(Vector3::new(-15.0, 0.0, -5.0), Vector3::new(1.0, 0.0, 0.0)).unwrap(),
         Path3::line(
@@ -66,7 +61,23 @@ fn head_on(
         )
         .unwrap(),
     ];
-    let speed = SpeedAssignment::constant(1.0);
+    fly(paths, [1.0, 1.0], layer, realism, duration)
+}
+
+/// Two drones on `paths` with constant speed assignments `v_d`, starting at rest
+/// (hovering) at `p_d(0)`.
+fn fly(
+    paths: [Path3; 2],
+    v_d: [f64; 2],
+    layer: Option<(SafetyParams, f64)>,
+    realism: Realism,
+    duration: f64,
+) -> Outcome {
+    let (mass, gravity) = (0.65, 9.81);
+    let ctrl =
+        QuadrotorController::new(thesis_gains(), mass, gravity, Timing::PathFollowing).unwrap();
+    let model = RigidQuadrotor::new(Quadrotor::new(mass, gravity).unwrap(), realism);
+    let limits = QuadrotorLimits::symmetric(20.0, 1.57).unwrap();
     let mut states = paths.map(|p| {
         RigidQuadrotorState::new(
             QuadrotorState::at_rest(p.sample(0.0).p, 0.0),
@@ -120,6 +131,7 @@ fn head_on(
                 Some((_, shaper)) => shaper.command(corrections[i], targets[i]),
                 None => VelocityCorrection::ZERO,
             };
+            let speed = SpeedAssignment::constant(v_d[i]);
             let out = ctrl.control_corrected(
                 &states[i].base,
                 &paths[i],
@@ -210,6 +222,38 @@ fn exactly_symmetric_head_on_stays_safe() {
         for i in 0..2 {
             assert!(with.final_errors[i] < 0.05, "{with:?}");
         }
+    }
+}
+
+#[test]
+fn opposite_circles_cross_safely_and_return_to_their_paths() {
+    // One circle (r 10, ρ 10, z −5), flown in opposite directions (v_d = ±1) from
+    // opposite points: the drones meet head-on every ~31 s (at ~16 s and ~47 s
+    // here); 23 s after the second meeting both are back on their paths.
+    let centre = Vector3::new(0.0, 0.0, -5.0);
+    let paths = [
+        Path3::circle(centre, 10.0, 10.0, 0.0).unwrap(),
+        Path3::circle(centre, 10.0, 10.0, std::f64::consts::PI).unwrap(),
+    ];
+    let without = fly(paths, [1.0, -1.0], None, Realism::NONE, 70.0);
+    eprintln!("opposite circles, without the layer: {without:?}");
+    assert!(without.summary.min_distance < 0.5 * D_SAFE, "{without:?}");
+    let with = fly(
+        paths,
+        [1.0, -1.0],
+        Some((layer_params(), RATE)),
+        Realism::NONE,
+        70.0,
+    );
+    eprintln!("opposite circles, with the layer: {with:?}");
+    assert!(with.summary.min_distance >= D_SAFE, "{with:?}");
+    assert!(with.active_steps > 100);
+    for i in 0..2 {
+        assert!(with.final_errors[i] < 0.05, "{with:?}");
+        assert!(
+            (with.final_gamma_dots[i].abs() - 1.0).abs() < 1e-2,
+            "{with:?}"
+        );
     }
 }
 
