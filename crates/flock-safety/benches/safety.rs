@@ -21,7 +21,12 @@ fn params() -> SafetyParams {
 /// directions (some towards a neighbour: active constraints). A fixed linear
 /// congruential sequence: the same flock every run.
 fn flock(n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
-    let spacing = 3.4;
+    lattice(n, 3.4, 1.4)
+}
+
+/// `n` agents on a jittered cubic lattice (`spacing`, jitter up to ±`jitter`/2 per
+/// axis), 8 layers deep, velocities up to ~1.7 m/s.
+fn lattice(n: usize, spacing: f64, jitter: f64) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let layers = 8;
     let side = ((n as f64 / layers as f64).sqrt().ceil()) as usize;
     let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
@@ -35,8 +40,8 @@ fn flock(n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let mut velocities = Vec::with_capacity(n);
     for k in 0..n {
         let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
-        let jitter = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 1.4;
-        positions.push(Vector3::new(x as f64, y as f64, -2.0 - z as f64) * spacing + jitter);
+        let offset = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * jitter;
+        positions.push(Vector3::new(x as f64, y as f64, -2.0 - z as f64) * spacing + offset);
         velocities.push(Vector3::new(next() - 0.5, next() - 0.5, 0.2 * (next() - 0.5)) * 2.0);
     }
     (positions, velocities)
@@ -71,6 +76,28 @@ fn safety(c: &mut Criterion) {
             b.iter(|| {
                 layer
                     .filter_all(black_box(&positions), &velocities, &mut out)
+                    .unwrap()
+            })
+        });
+
+        // Crowded: spacing 2 m (jitter ±0.4 m, pairs ≥ 1.2 m apart), ~35 neighbours
+        // within the radius and many constraints violated.
+        let (crowded, crowded_velocities) = lattice(n, 2.0, 0.8);
+        layer
+            .filter_all(&crowded, &crowded_velocities, &mut out)
+            .unwrap();
+        let active = out.iter().filter(|f| f.is_active()).count();
+        let qp = out
+            .iter()
+            .filter(|f| matches!(f.status, flock_safety::FilterStatus::Solved(_)))
+            .count();
+        eprintln!(
+            "n = {n}, crowded: {active} agents with an active filter, {qp} of them by the QP"
+        );
+        group.bench_with_input(BenchmarkId::new("layer_step_crowded", n), &n, |b, _| {
+            b.iter(|| {
+                layer
+                    .filter_all(black_box(&crowded), &crowded_velocities, &mut out)
                     .unwrap()
             })
         });
