@@ -87,7 +87,8 @@ mod random;
 pub use flock_graph::Graph;
 use flock_graph::GraphError;
 pub use network::{
-    DelayMode, EventTrigger, MessageNetwork, NetworkConfig, Presence, Receive, Switch,
+    DelayMode, EventTrigger, MAX_DELAY_ENTRIES, MessageNetwork, NetworkConfig, Presence, Receive,
+    Switch,
 };
 pub use random::{SplitMix64, link_draw, mix64, unit_interval};
 
@@ -155,6 +156,18 @@ pub enum ConsensusError {
         step: usize,
         /// The step expected.
         expected: usize,
+    },
+    /// A delay whose ring of `(D + 1) · agents` entries exceeds
+    /// [`network::MAX_DELAY_ENTRIES`].
+    #[error(
+        "a delay of {steps} steps for {agents} agents needs more than {} stored messages: use a shorter delay or a larger dt",
+        network::MAX_DELAY_ENTRIES
+    )]
+    DelayTooLong {
+        /// The delay in steps.
+        steps: usize,
+        /// Number of agents.
+        agents: usize,
     },
     /// A range-limited network was not given positions.
     #[error("a range-limited network needs the agents' positions")]

@@ -75,6 +75,10 @@ use crate::ConsensusError;
 use crate::random::link_draw;
 use flock_graph::{Graph, GraphError, Weighting};
 
+/// The largest delay ring, `(D + 1) · agents` entries (of 17 bytes each),
+/// a [`MessageNetwork`] accepts: 10⁸, about 1.7 GB.
+pub const MAX_DELAY_ENTRIES: usize = 100_000_000;
+
 /// Whose values are delayed (SCENARIOS.md `delay_mode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DelayMode {
@@ -271,6 +275,16 @@ impl MessageNetwork {
                 c0: e.c0,
                 c1: e.c1,
                 alpha: e.alpha,
+            });
+        }
+        let slots = config.delay_steps.checked_add(1);
+        if slots
+            .and_then(|slots| slots.checked_mul(n))
+            .is_none_or(|entries| entries > MAX_DELAY_ENTRIES)
+        {
+            return Err(ConsensusError::DelayTooLong {
+                steps: config.delay_steps,
+                agents: n,
             });
         }
         for s in &config.switches {
@@ -1061,6 +1075,23 @@ mod tests {
             }),
             ConsensusError::Graph(GraphError::AgentOutOfRange { agent: 3, n: 2 })
         );
+        assert_eq!(
+            bad(NetworkConfig {
+                delay_steps: MAX_DELAY_ENTRIES / 2,
+                ..NetworkConfig::default()
+            }),
+            ConsensusError::DelayTooLong {
+                steps: MAX_DELAY_ENTRIES / 2,
+                agents: 2
+            }
+        );
+        assert!(matches!(
+            bad(NetworkConfig {
+                delay_steps: usize::MAX,
+                ..NetworkConfig::default()
+            }),
+            ConsensusError::DelayTooLong { .. }
+        ));
         assert!(matches!(
             bad(NetworkConfig {
                 switches: vec![Switch {
