@@ -3,7 +3,7 @@
 use crate::file::Location;
 use flock_consensus::ConsensusError;
 use flock_control::ControlError;
-use flock_dynamics::DynamicsError;
+use flock_dynamics::{DynamicsError, RealismError};
 use flock_graph::GraphError;
 
 /// Why a value in a scenario is rejected (the reason part of a
@@ -165,6 +165,23 @@ pub enum Invalid {
     /// An error of the dynamics layer.
     #[error(transparent)]
     Dynamics(#[from] DynamicsError),
+    /// An error of the opt-in physics (`[physics]`).
+    #[error(transparent)]
+    Realism(#[from] RealismError),
+    /// A correction shaper rate with `λ dt > 1` (the discrete filter would overshoot).
+    #[error("{} /s times dt = {} s exceeds 1: use lambda <= 1/dt", num(*lambda), num(*dt))]
+    ShaperTooFast {
+        /// `λ` (1/s).
+        lambda: f64,
+        /// The step (s).
+        dt: f64,
+    },
+    /// A key that needs another key of its table.
+    #[error("requires {other} in the same table")]
+    Requires {
+        /// The key(s) it needs.
+        other: &'static str,
+    },
 }
 
 /// A number as a user would write it: `0.01`, `-1`, `NaN`, and `1e308`

@@ -127,6 +127,12 @@ pub struct ScenarioFile {
     /// `[network]` (SCENARIOS.md "Networks"); absent: the perfect network.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub network: Option<NetworkTable>,
+    /// `[physics]`: opt-in physics for quadrotors (absent: the model of MATH.md §4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<PhysicsTable>,
+    /// `[safety]`: the collision-avoidance layer (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety: Option<SafetyTable>,
     /// `[[agents]]`.
     #[serde(default)]
     pub agents: Vec<AgentTable>,
@@ -220,6 +226,54 @@ pub struct VehicleParamsTable {
     /// Gravity (m/s², default 9.81).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<f64>,
+}
+
+/// `[physics]`: every key optional; quadrotors only.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsTable {
+    /// Linear drag per body axis (N·s/m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag_linear: Option<Vec<f64>>,
+    /// Quadratic drag per body axis (N·s²/m²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag_quadratic: Option<Vec<f64>>,
+    /// Inertia (kg·m²): `[ixx, iyy, izz]` or the nine entries of `J`, row by row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<Vec<f64>>,
+    /// Inner rate-loop bandwidth ω_bw (rad/s); needs `inertia`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_bandwidth: Option<f64>,
+    /// Integral gain k_I of the rate loop (1/s², default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_integral: Option<f64>,
+    /// Thrust time constant τ_T (s; absent: thrust as commanded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thrust_lag: Option<f64>,
+    /// A ground at altitude 0 (default false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground: Option<bool>,
+}
+
+/// `[safety]`: the collision-avoidance layer.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyTable {
+    /// The safe distance (m, required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d_safe: Option<f64>,
+    /// The barrier gain α (1/s, default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    /// The quadrotor correction shaper's rate λ (1/s, default 10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// Deadlock-breaking swerve (default 0.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swerve: Option<f64>,
+    /// Minimum altitude of drones (m; absent: no ground barrier).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_altitude: Option<f64>,
 }
 
 /// `[network] delay_mode = …`.

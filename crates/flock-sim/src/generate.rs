@@ -457,6 +457,8 @@ pub fn generate_file(spec: &FlockSpec) -> Result<ScenarioFile, GenerateError> {
         limits: Some(limits),
         vehicle_params,
         network: None,
+        physics: None,
+        safety: None,
         agents,
     })
 }

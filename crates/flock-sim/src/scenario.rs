@@ -3,7 +3,8 @@
 use crate::error::{Invalid, ScenarioError, SimError};
 use crate::file::{
     self, AgentTable, ControllerTable, DelayModeKind, FormationTable, KeyStep, NetworkTable,
-    Numbers, PathTable, ReceiveKind, ScenarioFile, TimingKind, VehicleKind, WeightsKind,
+    Numbers, PathTable, PhysicsTable, ReceiveKind, SafetyTable, ScenarioFile, TimingKind,
+    VehicleKind, WeightsKind,
 };
 use KeyStep::{At, Index, Key};
 use flock_consensus::{DelayMode, EventTrigger, NetworkConfig, Presence, Receive, Switch};
@@ -12,7 +13,8 @@ use flock_control::{
     UnicycleGains,
 };
 use flock_dynamics::{
-    DynamicsError, Quadrotor, QuadrotorLimits, QuadrotorState, UnicycleLimits, UnicycleState,
+    Drag, DynamicsError, Inertia, Quadrotor, QuadrotorLimits, QuadrotorState, Realism,
+    RealismError, RigidQuadrotor, RotorDynamics, UnicycleLimits, UnicycleState,
 };
 use flock_graph::{Graph, GraphError, Topology, Weighting};
 use nalgebra::{Vector2, Vector3};
@@ -24,6 +26,36 @@ pub const DEFAULT_LOG_INTERVAL: f64 = 0.1;
 pub const DEFAULT_SPEED: f64 = 1.0;
 /// Default gravity (m/s²).
 pub const DEFAULT_GRAVITY: f64 = 9.81;
+
+/// The `[safety]` table (SCENARIOS.md extension): the collision-avoidance
+/// layer of flock-safety in the stepping loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Safety {
+    /// The safe distance between controlled points (m; drones: `p`,
+    /// unicycles: the offset point).
+    pub d_safe: f64,
+    /// The barrier gain `α` (1/s, default 1).
+    pub alpha: f64,
+    /// The quadrotor correction shaper's rate `λ` (1/s, default 10; `λ dt ≤ 1`).
+    pub lambda: f64,
+    /// Deadlock-breaking swerve (≥ 0, default ½).
+    pub swerve: f64,
+    /// A minimum altitude for drones (m), or none.
+    pub ground_altitude: Option<f64>,
+}
+
+impl Safety {
+    /// `[safety]` with the defaults for a safe distance `d_safe`.
+    pub fn new(d_safe: f64) -> Self {
+        Self {
+            d_safe,
+            alpha: 1.0,
+            lambda: 10.0,
+            swerve: 0.5,
+            ground_altitude: None,
+        }
+    }
+}
 
 /// One agent of a vehicle fleet: its start, `γ(0)` and path.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -338,6 +370,11 @@ pub struct Scenario {
     /// The `[network]` table (absent: the perfect network, and no message
     /// counts in the summary).
     pub network: Option<Network>,
+    /// The `[physics]` table: opt-in physics of quadrotors (absent: the model
+    /// of MATH.md §4, on its own code path).
+    pub physics: Option<Realism>,
+    /// The `[safety]` table (absent: no layer, on its own code path).
+    pub safety: Option<Safety>,
     /// The vehicles.
     pub fleet: Fleet,
 }
@@ -422,6 +459,8 @@ impl Scenario {
             speed: DEFAULT_SPEED,
             formation: None,
             network: None,
+            physics: None,
+            safety: None,
             fleet,
         };
         scenario.check()?;
@@ -449,6 +488,18 @@ impl Scenario {
     /// Sets the network (SCENARIOS.md "Networks"); it needs a formation.
     pub fn with_network(mut self, network: Network) -> Self {
         self.network = Some(network);
+        self
+    }
+
+    /// Sets the opt-in physics (quadrotors only).
+    pub fn with_physics(mut self, physics: Realism) -> Self {
+        self.physics = Some(physics);
+        self
+    }
+
+    /// Sets the safety layer.
+    pub fn with_safety(mut self, safety: Safety) -> Self {
+        self.safety = Some(safety);
         self
     }
 
@@ -530,6 +581,22 @@ impl Scenario {
             network
                 .check(self.agents(), self.dt, self.formation.as_ref())
                 .map_err(sim_error)?;
+        }
+        if let Some(physics) = &self.physics {
+            let Fleet::Quadrotor { model, .. } = &self.fleet else {
+                return fail(
+                    "physics",
+                    Invalid::NotForVehicle {
+                        vehicle: self.fleet.kind().name(),
+                    },
+                );
+            };
+            RigidQuadrotor::new(*model, *physics)
+                .check_step(self.dt)
+                .map_err(|e| sim_error((vec![Key("dt")], Invalid::Realism(e))))?;
+        }
+        if let Some(safety) = &self.safety {
+            check_safety(safety, self.fleet.kind(), self.dt).map_err(sim_error)?;
         }
         match &self.fleet {
             Fleet::Integrator(x) => {
@@ -688,6 +755,32 @@ impl Scenario {
             VehicleKind::Unicycle => unicycles(f, timing)?,
             VehicleKind::Quadrotor => quadrotors(f, timing)?,
         };
+        let physics = match (&f.physics, &fleet) {
+            (None, _) => None,
+            (Some(table), Fleet::Quadrotor { model, .. }) => {
+                let realism = physics(table)?;
+                RigidQuadrotor::new(*model, realism)
+                    .check_step(dt)
+                    .map_err(|e| (top("dt"), Invalid::Realism(e)))?;
+                Some(realism)
+            }
+            (Some(_), _) => {
+                return Err((
+                    top("physics"),
+                    Invalid::NotForVehicle {
+                        vehicle: f.vehicle.name(),
+                    },
+                ));
+            }
+        };
+        let safety = match &f.safety {
+            None => None,
+            Some(table) => {
+                let safety = safety(table)?;
+                check_safety(&safety, f.vehicle, dt)?;
+                Some(safety)
+            }
+        };
         Ok(Self {
             name: f.name.clone(),
             description: f.description.clone(),
@@ -698,9 +791,180 @@ impl Scenario {
             speed,
             formation,
             network,
+            physics,
+            safety,
             fleet,
         })
     }
+}
+
+/// `[physics]` as written, validated (quadrotors; the step is checked by the caller).
+fn physics(t: &PhysicsTable) -> Result<Realism, Fail> {
+    let key = |k: &'static str| vec![Key("physics"), Key(k)];
+    let three = |k: &'static str, v: &Option<Vec<f64>>| -> Result<Option<Vector3<f64>>, Fail> {
+        match v.as_deref() {
+            None => Ok(None),
+            Some(&[a, b, c]) => Ok(Some(Vector3::new(a, b, c))),
+            Some(v) => Err((
+                key(k),
+                Invalid::WrongLength {
+                    expected: "3 (one per body axis x, y, z)",
+                    got: v.len(),
+                },
+            )),
+        }
+    };
+    let realism_fail = |e: RealismError| -> Fail {
+        match e {
+            RealismError::InvalidDrag { kind, axis, value } => {
+                let k = if kind == "linear" {
+                    "drag_linear"
+                } else {
+                    "drag_quadratic"
+                };
+                let mut path = key(k);
+                path.push(Index(axis));
+                (path, Invalid::Negative { value })
+            }
+            RealismError::InvalidRateBandwidth(value) => {
+                (key("rate_bandwidth"), Invalid::NotPositive { value })
+            }
+            RealismError::InvalidRateIntegral(value) => {
+                (key("rate_integral"), Invalid::Negative { value })
+            }
+            RealismError::InvalidThrustLag(value) => {
+                (key("thrust_lag"), Invalid::NotPositive { value })
+            }
+            other => (key("inertia"), Invalid::Realism(other)),
+        }
+    };
+    let linear = three("drag_linear", &t.drag_linear)?;
+    let quadratic = three("drag_quadratic", &t.drag_quadratic)?;
+    let drag = match (linear, quadratic) {
+        (None, None) => None,
+        (l, q) => Some(
+            Drag::new(
+                l.unwrap_or_else(Vector3::zeros),
+                q.unwrap_or_else(Vector3::zeros),
+            )
+            .map_err(realism_fail)?,
+        ),
+    };
+    let inertia = match t.inertia.as_deref() {
+        None => None,
+        Some(&[ixx, iyy, izz]) => Some(Inertia::diagonal(ixx, iyy, izz).map_err(realism_fail)?),
+        Some(v) if v.len() == 9 => {
+            Some(Inertia::new(nalgebra::Matrix3::from_row_slice(v)).map_err(realism_fail)?)
+        }
+        Some(v) => {
+            return Err((
+                key("inertia"),
+                Invalid::WrongLength {
+                    expected: "3 ([ixx, iyy, izz]) or 9 (J row by row)",
+                    got: v.len(),
+                },
+            ));
+        }
+    };
+    let rotation = match (inertia, t.rate_bandwidth) {
+        (None, None) => {
+            for (k, set) in [
+                ("rate_integral", t.rate_integral.is_some()),
+                ("thrust_lag", t.thrust_lag.is_some()),
+            ] {
+                if set {
+                    return Err((
+                        key(k),
+                        Invalid::Requires {
+                            other: "inertia and rate_bandwidth",
+                        },
+                    ));
+                }
+            }
+            None
+        }
+        (Some(_), None) => {
+            return Err((
+                key("inertia"),
+                Invalid::Requires {
+                    other: "rate_bandwidth",
+                },
+            ));
+        }
+        (None, Some(_)) => {
+            return Err((
+                key("rate_bandwidth"),
+                Invalid::Requires { other: "inertia" },
+            ));
+        }
+        (Some(j), Some(bandwidth)) => Some(
+            RotorDynamics::new(j, bandwidth, t.rate_integral.unwrap_or(0.0), t.thrust_lag)
+                .map_err(realism_fail)?,
+        ),
+    };
+    Ok(Realism {
+        drag,
+        rotation,
+        ground: t.ground.unwrap_or(false),
+    })
+}
+
+/// `[safety]` as written (checked by [`check_safety`]).
+fn safety(t: &SafetyTable) -> Result<Safety, Fail> {
+    let d_safe = t.d_safe.ok_or((
+        vec![Key("safety"), Key("d_safe")],
+        Invalid::Missing {
+            context: "a [safety] table",
+        },
+    ))?;
+    let defaults = Safety::new(d_safe);
+    Ok(Safety {
+        d_safe,
+        alpha: t.alpha.unwrap_or(defaults.alpha),
+        lambda: t.lambda.unwrap_or(defaults.lambda),
+        swerve: t.swerve.unwrap_or(defaults.swerve),
+        ground_altitude: t.ground_altitude,
+    })
+}
+
+/// The `[safety]` values: positive `d_safe`, `α`, `λ` with `λ dt ≤ 1`,
+/// non-negative `swerve`, a finite `ground_altitude` for quadrotors only; not
+/// for integrators.
+fn check_safety(s: &Safety, vehicle: VehicleKind, dt: f64) -> Result<(), Fail> {
+    let key = |k: &'static str| vec![Key("safety"), Key(k)];
+    if vehicle == VehicleKind::Integrator {
+        return Err((
+            vec![Key("safety")],
+            Invalid::NotForVehicle {
+                vehicle: vehicle.name(),
+            },
+        ));
+    }
+    positive(s.d_safe).map_err(|r| (key("d_safe"), r))?;
+    positive(s.alpha).map_err(|r| (key("alpha"), r))?;
+    positive(s.lambda).map_err(|r| (key("lambda"), r))?;
+    if s.lambda * dt > 1.0 {
+        return Err((
+            key("lambda"),
+            Invalid::ShaperTooFast {
+                lambda: s.lambda,
+                dt,
+            },
+        ));
+    }
+    non_negative(s.swerve).map_err(|r| (key("swerve"), r))?;
+    if let Some(z) = s.ground_altitude {
+        if vehicle != VehicleKind::Quadrotor {
+            return Err((
+                key("ground_altitude"),
+                Invalid::NotForVehicle {
+                    vehicle: vehicle.name(),
+                },
+            ));
+        }
+        finite(z).map_err(|r| (key("ground_altitude"), r))?;
+    }
+    Ok(())
 }
 
 /// A rejected value: its key path in the file and why.

@@ -8,8 +8,8 @@ use flock_control::{
     Path, Path2, Path3, QuadrotorController, SpeedAssignment, Timing, UnicycleController,
 };
 use flock_dynamics::{
-    Model, Quadrotor, QuadrotorInput, QuadrotorLimits, QuadrotorState, Unicycle, UnicycleLimits,
-    UnicycleState, euler_zyx, orthonormality_error,
+    Model, Quadrotor, QuadrotorInput, QuadrotorLimits, QuadrotorState, RigidQuadrotor,
+    RigidQuadrotorState, Unicycle, UnicycleLimits, UnicycleState, euler_zyx, orthonormality_error,
 };
 use flock_graph::Graph;
 use rayon::prelude::*;
@@ -231,6 +231,64 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
     }
 }
 
+/// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
+/// `(p, R, v)` = `state.base`; the row logs the *actual* thrust and body rates
+/// at `t_k` (with an inner loop or a thrust lag they lag the command).
+impl AgentLaw for PathFleet<Path3, QuadrotorController, RigidQuadrotor, QuadrotorLimits> {
+    type State = RigidQuadrotorState;
+
+    #[inline]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut RigidQuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> bool {
+        let path = &self.paths[i];
+        let out = self
+            .controller
+            .control(&state.base, path, *gamma, *gamma_dot, speed);
+        let u: QuadrotorInput = self.limits.saturate(out.input);
+        if let Some(row) = row {
+            let base = &state.base;
+            let p = path.sample(*gamma).p;
+            let euler = euler_zyx(&base.attitude);
+            *row = AgentRow {
+                position: [base.position.x, base.position.y, base.position.z],
+                theta: 0.0,
+                angles: [euler.roll, euler.pitch, euler.yaw],
+                input: [state.thrust, state.omega.x, state.omega.y, state.omega.z],
+                gamma: *gamma,
+                gamma_dot: *gamma_dot,
+                v_d: speed.v_d,
+                pos_err: (base.position - p).norm(),
+                lyapunov: out.lyapunov,
+                orthonormality: orthonormality_error(&base.attitude),
+            };
+        }
+        if integrate {
+            *state = self.model.step(state, &u, dt);
+            advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
+        }
+        let (r, v) = (state.base.attitude.as_slice(), &state.base.velocity);
+        let (w, xi) = (&state.omega, &state.rate_integral);
+        let others = (r[0] + r[1] + r[2])
+            + (r[3] + r[4] + r[5])
+            + (r[6] + r[7] + r[8])
+            + (v.x + v.y + v.z)
+            + (w.x + w.y + w.z)
+            + (xi.x + xi.y + xi.z)
+            + state.thrust;
+        healthy(state.base.position.as_slice(), others, *gamma, *gamma_dot)
+    }
+}
+
 /// One agent's slots in the zipped per-agent arrays.
 type AgentItem<'a, S> = (
     usize,
@@ -347,6 +405,7 @@ impl Exchange {
 
 type UnicycleFleet = PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>;
 type QuadrotorFleet = PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimits>;
+type RigidQuadrotorFleet = PathFleet<Path3, QuadrotorController, RigidQuadrotor, QuadrotorLimits>;
 
 #[derive(Debug, Clone)]
 enum Vehicles {
@@ -361,6 +420,12 @@ enum Vehicles {
     Quadrotor {
         states: Vec<QuadrotorState>,
         fleet: Box<QuadrotorFleet>,
+    },
+    /// Quadrotors with `[physics]` (a variant of its own: the plain
+    /// quadrotor path is untouched).
+    RigidQuadrotor {
+        states: Vec<RigidQuadrotorState>,
+        fleet: Box<RigidQuadrotorFleet>,
     },
 }
 
@@ -465,19 +530,37 @@ impl Simulation {
                 )
                 .map_err(|e| invalid("controller", e))?;
                 let gamma0: Vec<f64> = agents.iter().map(|a| a.gamma0).collect();
-                (
-                    Vehicles::Quadrotor {
+                let paths = agents.iter().map(|a| a.path).collect();
+                let vehicles = match scenario.physics {
+                    None => Vehicles::Quadrotor {
                         states: agents.iter().map(|a| a.start).collect(),
                         fleet: Box::new(PathFleet {
-                            paths: agents.iter().map(|a| a.path).collect(),
+                            paths,
                             gamma0: gamma0.clone(),
                             controller,
                             model: *model,
                             limits: *limits,
                         }),
                     },
-                    gamma0,
-                )
+                    // The actual thrust starts at the hover trim m g (what the
+                    // thesis model applies at once); ω at rest.
+                    Some(realism) => Vehicles::RigidQuadrotor {
+                        states: agents
+                            .iter()
+                            .map(|a| {
+                                RigidQuadrotorState::new(a.start, model.mass() * model.gravity())
+                            })
+                            .collect(),
+                        fleet: Box::new(PathFleet {
+                            paths,
+                            gamma0: gamma0.clone(),
+                            controller,
+                            model: RigidQuadrotor::new(*model, realism),
+                            limits: *limits,
+                        }),
+                    },
+                };
+                (vehicles, gamma0)
             }
         };
         let network = match (&scenario.network, &scenario.formation) {
@@ -634,7 +717,7 @@ impl Simulation {
         match self.vehicles {
             Vehicles::Integrator { .. } => VehicleKind::Integrator,
             Vehicles::Unicycle { .. } => VehicleKind::Unicycle,
-            Vehicles::Quadrotor { .. } => VehicleKind::Quadrotor,
+            Vehicles::Quadrotor { .. } | Vehicles::RigidQuadrotor { .. } => VehicleKind::Quadrotor,
         }
     }
 
@@ -711,7 +794,9 @@ impl Simulation {
             let states = match &self.vehicles {
                 // Integrators exchange x in `pass`.
                 Vehicles::Integrator { .. } => return Ok(()),
-                Vehicles::Unicycle { .. } | Vehicles::Quadrotor { .. }
+                Vehicles::Unicycle { .. }
+                | Vehicles::Quadrotor { .. }
+                | Vehicles::RigidQuadrotor { .. }
                     if self.timing == Timing::Tracking =>
                 {
                     return Ok(());
@@ -728,6 +813,12 @@ impl Simulation {
                     Vehicles::Quadrotor { states, .. } => {
                         for (p, s) in run.positions.iter_mut().zip(states) {
                             *p = [s.position.x, s.position.y, s.position.z];
+                        }
+                    }
+                    Vehicles::RigidQuadrotor { states, .. } => {
+                        for (p, s) in run.positions.iter_mut().zip(states) {
+                            let q = &s.base.position;
+                            *p = [q.x, q.y, q.z];
                         }
                     }
                     Vehicles::Integrator { .. } => {}
@@ -747,6 +838,7 @@ impl Simulation {
                 let gamma0 = match &self.vehicles {
                     Vehicles::Unicycle { fleet, .. } => &fleet.gamma0,
                     Vehicles::Quadrotor { fleet, .. } => &fleet.gamma0,
+                    Vehicles::RigidQuadrotor { fleet, .. } => &fleet.gamma0,
                     Vehicles::Integrator { .. } => return Ok(()),
                 };
                 for (g, g0) in self.gamma.iter_mut().zip(gamma0) {
@@ -885,6 +977,20 @@ impl Simulation {
                 integrate,
                 pool,
             ),
+            Vehicles::RigidQuadrotor { states, fleet } => for_each_agent(
+                &**fleet,
+                states,
+                &mut self.gamma,
+                &mut self.gamma_dot,
+                &mut self.rows,
+                &self.v_d,
+                &self.v_d_dot,
+                dt,
+                self.timing,
+                log,
+                integrate,
+                pool,
+            ),
         })
     }
 
@@ -952,6 +1058,33 @@ impl Simulation {
                         return fail(i, "velocity");
                     }
                     let far = s.position.amax();
+                    if far > SimError::POSITION_BOUND {
+                        return diverged(i, "position", far, SimError::POSITION_BOUND);
+                    }
+                }
+            }
+            Vehicles::RigidQuadrotor { states, .. } => {
+                for (i, s) in states.iter().enumerate() {
+                    let b = &s.base;
+                    if !b.position.iter().all(|v| v.is_finite()) {
+                        return fail(i, "position");
+                    }
+                    if !b.attitude.iter().all(|v| v.is_finite()) {
+                        return fail(i, "attitude");
+                    }
+                    if !b.velocity.iter().all(|v| v.is_finite()) {
+                        return fail(i, "velocity");
+                    }
+                    if !s.omega.iter().all(|v| v.is_finite()) {
+                        return fail(i, "omega");
+                    }
+                    if !s.thrust.is_finite() {
+                        return fail(i, "thrust");
+                    }
+                    if !s.rate_integral.iter().all(|v| v.is_finite()) {
+                        return fail(i, "rate_integral");
+                    }
+                    let far = b.position.amax();
                     if far > SimError::POSITION_BOUND {
                         return diverged(i, "position", far, SimError::POSITION_BOUND);
                     }

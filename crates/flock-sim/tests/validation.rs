@@ -4,7 +4,7 @@
 //! the typed reason.
 
 // The helpers below report a failed expectation the way `assert!` does.
-#![allow(clippy::panic)]
+#![allow(clippy::panic, clippy::unwrap_used)]
 
 use flock_control::{ControlError, Timing};
 use flock_dynamics::DynamicsError;
@@ -2824,4 +2824,260 @@ fn mutations_never_panic() {
         accepted > 50 && rejected > 50,
         "{accepted} accepted, {rejected} rejected"
     );
+}
+
+// ---------------------------------------------------------------- [physics] and [safety]
+
+/// `base` with `table` appended.
+fn with_table(base: &str, table: &str) -> String {
+    format!("{base}\n{table}\n")
+}
+
+/// The 1-based number of the first line of `src` starting with `needle`.
+fn line_of(src: &str, needle: &str) -> usize {
+    src.lines()
+        .position(|l| l.starts_with(needle))
+        .unwrap_or_else(|| panic!("{needle:?} not in the source"))
+        + 1
+}
+
+const PHYSICS: &str = "[physics]\ndrag_linear = [0.25, 0.25, 0.3]\ndrag_quadratic = [0.03, 0.03, 0.05]\ninertia = [7.5e-3, 7.5e-3, 1.3e-2]\nrate_bandwidth = 20.0\nrate_integral = 100.0\nthrust_lag = 0.05\nground = true";
+
+#[test]
+fn physics_table_is_parsed() {
+    let s = parse(&with_table(QUAD, PHYSICS)).unwrap();
+    let p = s.physics.unwrap();
+    assert!(p.ground);
+    let rot = p.rotation.unwrap();
+    assert_eq!(rot.rate_bandwidth(), 20.0);
+    assert_eq!(rot.integral(), 100.0);
+    assert_eq!(rot.thrust_lag(), Some(0.05));
+    assert_eq!(rot.inertia().matrix()[(2, 2)], 1.3e-2);
+    assert_eq!(p.drag.unwrap().quadratic_coefficients().z, 0.05);
+    // A full 3×3 inertia, row by row; drag_quadratic alone.
+    let nine = with_table(
+        QUAD,
+        "[physics]\ninertia = [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.02]\nrate_bandwidth = 10.0\ndrag_quadratic = [0.1, 0.1, 0.1]",
+    );
+    let p = parse(&nine).unwrap().physics.unwrap();
+    assert_eq!(p.drag.unwrap().linear_coefficients().x, 0.0);
+    assert!(!p.ground);
+    // Absent: no physics.
+    assert_eq!(parse(QUAD).unwrap().physics, None);
+    // An empty [physics] table is the thesis model through the rigid path.
+    assert!(
+        parse(&with_table(QUAD, "[physics]"))
+            .unwrap()
+            .physics
+            .unwrap()
+            .is_none()
+    );
+}
+
+#[test]
+fn physics_unknown_key() {
+    let src = with_table(QUAD, "[physics]\ndrag = [0.1, 0.1, 0.1]");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "physics.drag",
+        line_of(&src, "drag ="),
+        "drag",
+        &["unknown key", "`drag_linear`"],
+    );
+}
+
+#[test]
+fn physics_bad_values() {
+    let cases: [(&str, &str, &str, &[&str]); 6] = [
+        (
+            "drag_linear = [0.1, -0.1, 0.0]",
+            "physics.drag_linear[1]",
+            "-0.1",
+            &["non-negative"],
+        ),
+        (
+            "drag_quadratic = [0.1, 0.1]",
+            "physics.drag_quadratic",
+            "[0.1",
+            &["3"],
+        ),
+        (
+            "inertia = [0.01, 0.0, 0.01]\nrate_bandwidth = 10.0",
+            "physics.inertia",
+            "[0.01",
+            &["positive definite"],
+        ),
+        (
+            "inertia = [0.01, 0.01, 0.01]\nrate_bandwidth = 0.0",
+            "physics.rate_bandwidth",
+            "0.0",
+            &["positive"],
+        ),
+        (
+            "inertia = [0.01, 0.01, 0.01]\nrate_bandwidth = 10.0\nrate_integral = -1.0",
+            "physics.rate_integral",
+            "-1.0",
+            &["non-negative"],
+        ),
+        (
+            "inertia = [0.01, 0.01, 0.01]\nrate_bandwidth = 10.0\nthrust_lag = 0.0",
+            "physics.thrust_lag",
+            "0.0",
+            &["positive"],
+        ),
+    ];
+    for (body, key, at, words) in cases {
+        let src = with_table(QUAD, &format!("[physics]\n{body}"));
+        let e = fail(&src);
+        let name = key.trim_start_matches("physics.");
+        let name = name.split('[').next().unwrap_or(name);
+        assert_at(
+            &e,
+            &src,
+            key,
+            line_of(&src, &format!("{name} =")),
+            at,
+            words,
+        );
+    }
+}
+
+#[test]
+fn physics_missing_partner_keys() {
+    let src = with_table(QUAD, "[physics]\ninertia = [0.01, 0.01, 0.01]");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "physics.inertia",
+        line_of(&src, "inertia ="),
+        "[0.01",
+        &["requires rate_bandwidth"],
+    );
+    let src = with_table(QUAD, "[physics]\nrate_bandwidth = 10.0");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "physics.rate_bandwidth",
+        line_of(&src, "rate_bandwidth ="),
+        "10.0",
+        &["requires inertia"],
+    );
+    let src = with_table(QUAD, "[physics]\nthrust_lag = 0.05");
+    let e = fail(&src);
+    assert!(matches!(reason(&e), Invalid::Requires { .. }), "{e}");
+    assert_eq!(e.key(), Some("physics.thrust_lag"));
+}
+
+#[test]
+fn physics_step_too_long_and_wrong_vehicle() {
+    // dt = 0.01 with ω_bw = 200 rad/s: dt · 200 = 2 > 1.
+    let src = with_table(
+        QUAD,
+        "[physics]\ninertia = [0.01, 0.01, 0.01]\nrate_bandwidth = 200.0",
+    );
+    let e = fail(&src);
+    assert_at(&e, &src, "dt", 3, "0.01", &["exceeds", "inner loop"]);
+    assert!(matches!(reason(&e), Invalid::Realism(_)), "{e}");
+    let src = with_table(UNI, "[physics]\nground = true");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "physics",
+        line_of(&src, "[physics]"),
+        "[physics]",
+        &["does not apply to vehicle = \"unicycle\""],
+    );
+}
+
+#[test]
+fn safety_table_is_parsed_with_defaults() {
+    let s = parse(&with_table(QUAD, "[safety]\nd_safe = 1.0")).unwrap();
+    let safety = s.safety.unwrap();
+    assert_eq!(
+        (safety.d_safe, safety.alpha, safety.lambda, safety.swerve),
+        (1.0, 1.0, 10.0, 0.5)
+    );
+    assert_eq!(safety.ground_altitude, None);
+    let s = parse(&with_table(
+        QUAD,
+        "[safety]\nd_safe = 2.0\nalpha = 0.5\nlambda = 5.0\nswerve = 0.0\nground_altitude = 0.5",
+    ))
+    .unwrap();
+    assert_eq!(s.safety.unwrap().ground_altitude, Some(0.5));
+    assert!(parse(&with_table(UNI, "[safety]\nd_safe = 2.0")).is_ok());
+    assert_eq!(parse(QUAD).unwrap().safety, None);
+}
+
+#[test]
+fn safety_bad_values() {
+    let src = with_table(QUAD, "[safety]\nalpha = 1.0");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "safety.d_safe",
+        line_of(&src, "[safety]"),
+        "[safety]",
+        &["required"],
+    );
+    let cases: [(&str, &str, &str, &[&str]); 5] = [
+        ("d_safe = 0.0", "safety.d_safe", "0.0", &["positive"]),
+        (
+            "d_safe = 1.0\nalpha = -1.0",
+            "safety.alpha",
+            "-1.0",
+            &["positive"],
+        ),
+        // dt = 0.01: λ ≤ 100.
+        (
+            "d_safe = 1.0\nlambda = 200.0",
+            "safety.lambda",
+            "200.0",
+            &["exceeds 1"],
+        ),
+        (
+            "d_safe = 1.0\nswerve = -0.5",
+            "safety.swerve",
+            "-0.5",
+            &["non-negative"],
+        ),
+        (
+            "d_safe = 1.0\ngamma = 1.0",
+            "safety.gamma",
+            "gamma",
+            &["unknown key"],
+        ),
+    ];
+    for (body, key, at, words) in cases {
+        let src = with_table(QUAD, &format!("[safety]\n{body}"));
+        let e = fail(&src);
+        let name = key.trim_start_matches("safety.");
+        assert_at(
+            &e,
+            &src,
+            key,
+            line_of(&src, &format!("{name} =")),
+            at,
+            words,
+        );
+    }
+    let src = with_table(UNI, "[safety]\nd_safe = 1.0\nground_altitude = 0.5");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "safety.ground_altitude",
+        line_of(&src, "ground_altitude ="),
+        "0.5",
+        &["does not apply"],
+    );
+    let src = with_table(INT, "[safety]\nd_safe = 1.0");
+    let e = fail(&src);
+    assert_eq!(e.key(), Some("safety"), "{e}");
 }
