@@ -176,6 +176,11 @@ pub enum Invalid {
         /// The step (s).
         dt: f64,
     },
+    /// A `[safety]` table given to the simulator, which does not run the
+    /// layer yet (it is parsed and validated; running it would otherwise
+    /// silently fly without collision avoidance).
+    #[error("the safety layer is not yet run by the simulator (parsed and validated only)")]
+    SafetyNotInLoop,
     /// A key that needs another key of its table.
     #[error("requires {other} in the same table")]
     Requires {

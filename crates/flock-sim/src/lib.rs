@@ -34,6 +34,22 @@
 //! path of a scenario without one, bit for bit; the summary then also counts
 //! messages ([`Simulation::network_report`]).
 //!
+//! With a `[physics]` table (quadrotors only) the vehicles are
+//! [`flock_dynamics::RigidQuadrotor`]s with the opt-in physics of
+//! flock-dynamics: drag (`drag_linear`, `drag_quadratic`, per body axis),
+//! rotational dynamics with an inner PI rate loop (`inertia` as
+//! `[ixx, iyy, izz]` or nine entries row by row, `rate_bandwidth`,
+//! `rate_integral`), a thrust lag (`thrust_lag`) and a ground at altitude 0
+//! (`ground`). The law of MATH.md §4 is unchanged and reads `(p, R, v)`; the
+//! logged `input` columns are then the *actual* thrust and body rates at
+//! `t_k`, and the actual thrust starts at the hover trim `m g`. The step must
+//! satisfy `dt · max(ω_bw, √k_I, 1/τ_T) ≤ 1`. Without the table the
+//! quadrotor runs on its own fleet variant, bit for bit as before. A
+//! `[safety]` table (`d_safe`, `alpha` = 1, `lambda` = 10, `swerve` = ½,
+//! `ground_altitude`) is parsed and validated into [`Safety`], but the
+//! simulator does not run the layer yet and refuses such a scenario
+//! ([`Invalid::SafetyNotInLoop`]).
+//!
 //! Integrator agents run the agreement protocol instead:
 //! `u_i = Σ_j w_ij (x_j − x_i)`, `x ← x + dt u`. In `tracking` timing
 //! `γ_i = γ_i(0) + v_f t_k` exactly, `γ̇ = v_d = v_f`, `γ̈ = 0`.
@@ -129,7 +145,7 @@ pub use output::{
 };
 pub use scenario::{
     Agent, DEFAULT_GRAVITY, DEFAULT_LOG_INTERVAL, DEFAULT_SPEED, Fleet, Formation, Membership,
-    Network, NetworkSwitch, Scenario,
+    Network, NetworkSwitch, Safety, Scenario,
 };
 pub use sim::{AgentRow, NetworkReport, Observer, OwnedSample, Sample, Simulation};
 

@@ -463,6 +463,12 @@ impl Simulation {
     /// [`SimError::Invalid`] if the scenario does not pass [`Scenario::check`].
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         scenario.check()?;
+        if scenario.safety.is_some() {
+            return Err(SimError::Invalid {
+                key: "safety".into(),
+                reason: crate::Invalid::SafetyNotInLoop,
+            });
+        }
         let n = scenario.agents();
         let consensus = match &scenario.formation {
             Some(formation) => {
