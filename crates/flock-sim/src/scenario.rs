@@ -262,7 +262,21 @@ impl Network {
             if !(self.delay.is_finite() && self.delay > 0.0) {
                 return Err((key("delay"), Invalid::Negative { value: self.delay }));
             }
-            whole_steps(self.delay, dt).map_err(|r| (key("delay"), r))?;
+            let steps = whole_steps(self.delay, dt).map_err(|r| (key("delay"), r))?;
+            // The message model keeps every agent's values of the last D + 1 steps.
+            if steps
+                .checked_add(1)
+                .and_then(|slots| slots.checked_mul(n))
+                .is_none_or(|entries| entries > flock_consensus::MAX_DELAY_ENTRIES)
+            {
+                return Err((
+                    key("delay"),
+                    Invalid::Network(flock_consensus::ConsensusError::DelayTooLong {
+                        steps,
+                        agents: n,
+                    }),
+                ));
+            }
         }
         if !(0.0..=1.0).contains(&self.loss) {
             return Err((key("loss"), Invalid::NotProbability { value: self.loss }));

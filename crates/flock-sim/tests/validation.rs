@@ -2274,6 +2274,22 @@ fn delay_not_a_multiple_of_dt() {
 }
 
 #[test]
+fn delay_too_long_to_store() {
+    // (D + 1) · agents = (10^8 + 1) · 3 messages would be kept.
+    let src = int_network("delay = 1e6");
+    let e = fail(&src);
+    assert_at(
+        &e,
+        &src,
+        "network.delay",
+        19,
+        "1e6",
+        &["100000000 steps for 3 agents", "shorter delay"],
+    );
+    assert!(matches!(reason(&e), Invalid::Network(_)), "{e}");
+}
+
+#[test]
 fn loss_above_one() {
     let src = int_network("loss = 1.5");
     let e = fail(&src);
