@@ -38,6 +38,15 @@ fn step(c: &mut Criterion) {
             group.bench_function(BenchmarkId::new(vehicle.name(), n), |b| {
                 b.iter(|| sim.step().unwrap())
             });
+            if n >= 100_000 {
+                // The same flock on two rayon workers (results are bit-identical).
+                let mut sim = Simulation::new(&scenario).unwrap().with_threads(2).unwrap();
+                for _ in 0..200 {
+                    sim.step().unwrap();
+                }
+                let id = BenchmarkId::new(format!("{}_2threads", vehicle.name()), n);
+                group.bench_function(id, |b| b.iter(|| sim.step().unwrap()));
+            }
         }
     }
     group.finish();
