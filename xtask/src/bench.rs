@@ -226,7 +226,7 @@ pub(crate) fn bench(root: &Path, skip_run: bool) -> Result<(), String> {
         w,
         "```sh\ncargo xtask bench                      # all benchmarks, then this page\n\
          cargo bench -p flock-sim --bench step  # one suite\n\
-         cargo bench --workspace --benches -- --test  # smoke test (what CI runs)\n```"
+         cargo bench --workspace --bench '*' -- --test  # smoke test (what CI runs)\n```"
     );
     let path = root.join("docs").join("benchmarks.md");
     std::fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
