@@ -205,30 +205,65 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
             .control(state, path, *gamma, *gamma_dot, speed);
         let u: QuadrotorInput = self.limits.saturate(out.input);
         if let Some(row) = row {
-            let p = path.sample(*gamma).p;
-            let euler = euler_zyx(&state.attitude);
-            *row = AgentRow {
-                position: [state.position.x, state.position.y, state.position.z],
-                theta: 0.0,
-                angles: [euler.roll, euler.pitch, euler.yaw],
-                input: [u.thrust, u.omega.x, u.omega.y, u.omega.z],
-                gamma: *gamma,
-                gamma_dot: *gamma_dot,
-                v_d: speed.v_d,
-                pos_err: (state.position - p).norm(),
-                lyapunov: out.lyapunov,
-                orthonormality: orthonormality_error(&state.attitude),
-            };
+            let input = [u.thrust, u.omega.x, u.omega.y, u.omega.z];
+            *row = quadrotor_row(
+                state,
+                path,
+                *gamma,
+                *gamma_dot,
+                speed.v_d,
+                out.lyapunov,
+                input,
+            );
         }
         if integrate {
             *state = self.model.step(state, &u, dt);
             advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
         }
-        let (r, v) = (state.attitude.as_slice(), &state.velocity);
-        let others =
-            (r[0] + r[1] + r[2]) + (r[3] + r[4] + r[5]) + (r[6] + r[7] + r[8]) + (v.x + v.y + v.z);
-        healthy(state.position.as_slice(), others, *gamma, *gamma_dot)
+        healthy(
+            state.position.as_slice(),
+            attitude_velocity_sum(state),
+            *gamma,
+            *gamma_dot,
+        )
     }
+}
+
+/// The logged row of a quadrotor (plain or with the opt-in physics) at `t_k`;
+/// `input` is what is logged as applied (the command, or the actual thrust
+/// and rates).
+#[inline]
+fn quadrotor_row(
+    state: &QuadrotorState,
+    path: &Path3,
+    gamma: f64,
+    gamma_dot: f64,
+    v_d: f64,
+    lyapunov: f64,
+    input: [f64; 4],
+) -> AgentRow {
+    let p = path.sample(gamma).p;
+    let euler = euler_zyx(&state.attitude);
+    AgentRow {
+        position: [state.position.x, state.position.y, state.position.z],
+        theta: 0.0,
+        angles: [euler.roll, euler.pitch, euler.yaw],
+        input,
+        gamma,
+        gamma_dot,
+        v_d,
+        pos_err: (state.position - p).norm(),
+        lyapunov,
+        orthonormality: orthonormality_error(&state.attitude),
+    }
+}
+
+/// The sum of the attitude and velocity entries, for [`healthy`]: a NaN or
+/// infinity in any of them makes it non-finite.
+#[inline]
+fn attitude_velocity_sum(state: &QuadrotorState) -> f64 {
+    let (r, v) = (state.attitude.as_slice(), &state.velocity);
+    (r[0] + r[1] + r[2]) + (r[3] + r[4] + r[5]) + (r[6] + r[7] + r[8]) + (v.x + v.y + v.z)
 }
 
 /// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
@@ -256,32 +291,23 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, RigidQuadrotor, Quadroto
             .control(&state.base, path, *gamma, *gamma_dot, speed);
         let u: QuadrotorInput = self.limits.saturate(out.input);
         if let Some(row) = row {
-            let base = &state.base;
-            let p = path.sample(*gamma).p;
-            let euler = euler_zyx(&base.attitude);
-            *row = AgentRow {
-                position: [base.position.x, base.position.y, base.position.z],
-                theta: 0.0,
-                angles: [euler.roll, euler.pitch, euler.yaw],
-                input: [state.thrust, state.omega.x, state.omega.y, state.omega.z],
-                gamma: *gamma,
-                gamma_dot: *gamma_dot,
-                v_d: speed.v_d,
-                pos_err: (base.position - p).norm(),
-                lyapunov: out.lyapunov,
-                orthonormality: orthonormality_error(&base.attitude),
-            };
+            let input = [state.thrust, state.omega.x, state.omega.y, state.omega.z];
+            *row = quadrotor_row(
+                &state.base,
+                path,
+                *gamma,
+                *gamma_dot,
+                speed.v_d,
+                out.lyapunov,
+                input,
+            );
         }
         if integrate {
             *state = self.model.step(state, &u, dt);
             advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
         }
-        let (r, v) = (state.base.attitude.as_slice(), &state.base.velocity);
         let (w, xi) = (&state.omega, &state.rate_integral);
-        let others = (r[0] + r[1] + r[2])
-            + (r[3] + r[4] + r[5])
-            + (r[6] + r[7] + r[8])
-            + (v.x + v.y + v.z)
+        let others = attitude_velocity_sum(&state.base)
             + (w.x + w.y + w.z)
             + (xi.x + xi.y + xi.z)
             + state.thrust;
