@@ -618,29 +618,65 @@ fn kkt_point(
             return Some(d);
         }
         for (y, &j) in candidates.iter().enumerate().skip(x + 1) {
-            let g = nalgebra::Matrix2::new(1.0, a.dot(&h(j).a), a.dot(&h(j).a), 1.0);
-            if let Some(inv) = g.try_inverse() {
-                let mu = inv * nalgebra::Vector2::new(c, h(j).c);
-                if mu.min() >= 0.0
-                    && let Some(d) = kkt(a * mu.x + h(j).a * mu.y)
-                {
-                    return Some(d);
-                }
+            if let Some((mu, d)) = equality_pair(h(i), h(j))
+                && mu[0] >= 0.0
+                && mu[1] >= 0.0
+                && let Some(d) = kkt(d)
+            {
+                return Some(d);
             }
             for &k in candidates.iter().skip(y + 1) {
-                let m = nalgebra::Matrix3::from_columns(&[a, h(j).a, h(k).a]);
-                if let Some(inv) = m.tr_mul(&m).try_inverse() {
-                    let mu = inv * Vector3::new(c, h(j).c, h(k).c);
-                    if mu.min() >= 0.0
-                        && let Some(d) = kkt(m * mu)
-                    {
-                        return Some(d);
-                    }
+                if let Some((mu, d)) = equality_triple(h(i), h(j), h(k))
+                    && mu.min() >= 0.0
+                    && let Some(d) = kkt(d)
+                {
+                    return Some(d);
                 }
             }
         }
     }
     None
+}
+
+/// Gram determinants at or below this (relative to the product of the
+/// diagonal, 1 for unit normals) are treated as singular: the equality solve
+/// of nearly dependent constraints is skipped (its other subsets cover it).
+const SINGULAR: f64 = 1e-12;
+
+/// Two constraints `h₁`, `h₂` (unit normals) as equalities: `Δ = μ₁ a₁ + μ₂ a₂`
+/// with `G μ = c`, `G = [[1, g], [g, 1]]`, `g = a₁ᵀa₂`, solved in closed form
+/// (`det G = 1 − g²`). `None` when `det G ≤` [`SINGULAR`] (nearly parallel).
+#[inline]
+fn equality_pair(h1: &HalfSpace, h2: &HalfSpace) -> Option<([f64; 2], Vector3<f64>)> {
+    let g = h1.a.dot(&h2.a);
+    let det = 1.0 - g * g;
+    // Also false for a NaN determinant.
+    (det > SINGULAR).then(|| {
+        let mu = [(h1.c - g * h2.c) / det, (h2.c - g * h1.c) / det];
+        (mu, h1.a * mu[0] + h2.a * mu[1])
+    })
+}
+
+/// Three constraints (unit normals `a₁, a₂, a₃`, the columns of `m`) as
+/// equalities: `mᵀΔ = c` with `Δ = m μ`. As `m` is square, `Δ = m⁻ᵀ c` and
+/// `μ = m⁻¹ Δ`, both from the cofactors `a₂ × a₃`, `a₃ × a₁`, `a₁ × a₂` (the
+/// rows of `det(m) m⁻¹`) without forming `mᵀm`. `None` when the Gram
+/// determinant `det(m)²` is at most [`SINGULAR`] (the product of its diagonal
+/// is 1): nearly coplanar normals.
+#[inline]
+fn equality_triple(
+    h1: &HalfSpace,
+    h2: &HalfSpace,
+    h3: &HalfSpace,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let cof = [h2.a.cross(&h3.a), h3.a.cross(&h1.a), h1.a.cross(&h2.a)];
+    let det = h1.a.dot(&cof[0]);
+    (det * det > SINGULAR).then(|| {
+        // m⁻ᵀ has the cofactors as columns (over det); m⁻¹ has them as rows.
+        let delta = (cof[0] * h1.c + cof[1] * h2.c + cof[2] * h3.c) / det;
+        let mu = Vector3::new(cof[0].dot(&delta), cof[1].dot(&delta), cof[2].dot(&delta)) / det;
+        (mu, delta)
+    })
 }
 
 /// At most this many constraints with positive multipliers are polished
@@ -898,7 +934,84 @@ mod tests {
         best
     }
 
+    fn half_space(a: [f64; 3], c: f64) -> HalfSpace {
+        HalfSpace {
+            a: Vector3::from(a).normalize(),
+            c,
+            right: Vector3::zeros(),
+        }
+    }
+
+    #[test]
+    fn equality_solves_in_closed_form() {
+        // Orthonormal normals: μ = c and Δ = Σ c_k a_k.
+        let (x, y, z) = (
+            half_space([1.0, 0.0, 0.0], 0.5),
+            half_space([0.0, 1.0, 0.0], -2.0),
+            half_space([0.0, 0.0, 1.0], 3.0),
+        );
+        let (mu, d) = equality_triple(&x, &y, &z).unwrap();
+        assert_eq!(mu, Vector3::new(0.5, -2.0, 3.0));
+        assert_eq!(d, Vector3::new(0.5, -2.0, 3.0));
+        let (mu, d) = equality_pair(&x, &z).unwrap();
+        assert_eq!((mu, d), ([0.5, 3.0], Vector3::new(0.5, 0.0, 3.0)));
+        // 60° apart: g = ½, det = ¾.
+        let w = half_space([0.5, 0.75f64.sqrt(), 0.0], 1.0);
+        let (mu, d) = equality_pair(&x, &w).unwrap();
+        assert!((x.a.dot(&d) - 0.5).abs() < 1e-15 && (w.a.dot(&d) - 1.0).abs() < 1e-15);
+        assert!((mu[0] - (0.5 - 0.5) / 0.75).abs() < 1e-15, "{mu:?}");
+        // Nearly parallel (det = sin² 1e-7 ≈ 1e-14) and coplanar normals: no solve.
+        let nearly = half_space([1.0, 1e-7, 0.0], 1.0);
+        assert!(equality_pair(&x, &nearly).is_none());
+        assert!(equality_pair(&x, &x).is_none());
+        assert!(equality_triple(&x, &y, &w).is_none());
+        assert!(equality_triple(&x, &nearly, &z).is_none());
+    }
+
     proptest! {
+        /// The closed-form equality solves agree with an LU solve of the Gram
+        /// system `A Aᵀ μ = c` (when well conditioned) and satisfy their
+        /// equations (always).
+        #[test]
+        fn equality_solves_match_lu(
+            normals in prop::array::uniform3(prop::array::uniform3(-1.0f64..1.0)),
+            c in prop::array::uniform3(-2.0f64..2.0),
+        ) {
+            prop_assume!(normals.iter().all(|a| Vector3::from(*a).norm() > 0.1));
+            let hs: Vec<HalfSpace> = normals.iter().zip(c).map(|(a, c)| half_space(*a, c)).collect();
+            for size in [2usize, 3] {
+                let set = &hs[..size];
+                let a = nalgebra::DMatrix::from_fn(3, size, |r, k| set[k].a[r]);
+                let gram = a.transpose() * &a;
+                let det = gram.determinant();
+                let solved = if size == 2 {
+                    equality_pair(&set[0], &set[1]).map(|(mu, d)| (vec![mu[0], mu[1]], d))
+                } else {
+                    equality_triple(&set[0], &set[1], &set[2])
+                        .map(|(mu, d)| (mu.iter().copied().collect(), d))
+                };
+                match solved {
+                    None => prop_assert!(det <= 1e-12 + 1e-15, "{} {}", size, det),
+                    Some((mu, d)) => {
+                        prop_assert!(det > 1e-12 - 1e-15);
+                        let scale = 1.0 + mu.iter().map(|m| m.abs()).sum::<f64>();
+                        for h in set {
+                            prop_assert!((h.a.dot(&d) - h.c).abs() <= 1e-9 * scale);
+                        }
+                        let combined = set.iter().zip(&mu).fold(Vector3::zeros(), |s, (h, m)| s + h.a * *m);
+                        prop_assert!((combined - d).norm() <= 1e-9 * scale);
+                        if det > 1e-4 {
+                            let rhs = nalgebra::DVector::from_fn(size, |r, _| set[r].c);
+                            let lu = gram.lu().solve(&rhs).unwrap();
+                            for (x, y) in mu.iter().zip(lu.iter()) {
+                                prop_assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()), "{:?} vs {}", mu, lu);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+
         /// The closed form for one constraint is the QP's solution.
         #[test]
         fn closed_form_matches_the_qp(
