@@ -7,6 +7,12 @@ use crate::error::SafetyError;
 /// Cell side over the radius: 1 + 2⁻²⁰.
 const CELL_MARGIN: f64 = 1.0 + 1.0 / 1_048_576.0;
 
+/// Wide queries count their reach in units of `radius` times 1 + 2⁻²¹: half
+/// the cell margin, so that a query radius a hair above `radius` (an agent
+/// at the design speed, up to rounding) still scans only the 27 cells, and
+/// the other half still absorbs rounding.
+const QUERY_SLACK: f64 = 1.0 + 1.0 / 2_097_152.0;
+
 /// Agents bucketed in a uniform grid of cubic cells of side `radius` (times `1 + 2⁻²⁰`, against rounding), for
 /// finding every pair closer than `radius` in O(n) (for bounded density)
 /// instead of O(n²).
@@ -27,9 +33,13 @@ const CELL_MARGIN: f64 = 1.0 + 1.0 / 1_048_576.0;
 ///
 /// **Queries.** Every pair closer than `radius` lies in neighbouring cells,
 /// so [`NeighbourGrid::for_each_neighbour`] scans the 27 cells around the
-/// agent's and tests the distance: `|p_i − p_j|² ≤ radius²`. Agents with a
-/// non-finite coordinate are left out of the grid: they have no neighbours
-/// and are nobody's neighbour.
+/// agent's and tests the distance: `|p_i − p_j|² ≤ radius²`.
+/// [`NeighbourGrid::for_each_within`] answers the same question for any
+/// other query radius, scanning as many cells as it needs (each bucket at
+/// most once, also across the torus folds), and
+/// [`NeighbourGrid::set_radius`] re-buckets the same agents with another
+/// cell side. Agents with a non-finite coordinate are left out of the grid:
+/// they have no neighbours and are nobody's neighbour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NeighbourGrid {
     radius: f64,
@@ -57,12 +67,7 @@ impl NeighbourGrid {
     /// # Errors
     /// [`SafetyError::NotPositive`].
     pub fn new(radius: f64) -> Result<Self, SafetyError> {
-        if !(radius.is_finite() && radius > 0.0) {
-            return Err(SafetyError::NotPositive {
-                key: "radius",
-                value: radius,
-            });
-        }
+        check_radius(radius)?;
         Ok(Self {
             radius,
             // Cells a hair wider than the radius, so that rounding in the cell
@@ -129,12 +134,34 @@ impl NeighbourGrid {
         }
         self.positions.clear();
         self.positions.extend_from_slice(positions);
+        self.rebucket();
+        Ok(())
+    }
 
+    /// Changes the interaction radius (m, positive, finite) and re-buckets
+    /// the agents of the last rebuild with the new cell side, in O(n); the
+    /// buffers keep their capacity (no allocation once they have grown to
+    /// `n` agents: a rebuild reserves room for the most buckets any radius
+    /// can need, `max(2n, 27)`). On error the grid is unchanged.
+    ///
+    /// # Errors
+    /// [`SafetyError::NotPositive`].
+    pub fn set_radius(&mut self, radius: f64) -> Result<(), SafetyError> {
+        check_radius(radius)?;
+        self.radius = radius;
+        self.inv_cell = 1.0 / (radius * CELL_MARGIN);
+        self.rebucket();
+        Ok(())
+    }
+
+    /// Buckets `self.positions` with the current cell side.
+    fn rebucket(&mut self) {
+        let n = self.positions.len();
         // Bounding box of the finite positions.
         let finite = |p: &Vector3<f64>| p.iter().all(|c| c.is_finite());
         let mut lo = Vector3::repeat(f64::INFINITY);
         let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-        for p in positions.iter().filter(|p| finite(p)) {
+        for p in self.positions.iter().filter(|p| finite(p)) {
             lo = lo.inf(p);
             hi = hi.sup(p);
         }
@@ -154,15 +181,20 @@ impl NeighbourGrid {
                 1 << 50
             };
         }
-        self.period = fold_periods(self.extent, (2 * n).max(27));
+        let budget = (2 * n).max(27);
+        self.period = fold_periods(self.extent, budget);
         let buckets = self.buckets();
 
         // Cell of each agent, then a counting sort by bucket.
         self.cells.clear();
         self.starts.clear();
+        // Room for any radius's bucket count (≤ budget), so that `set_radius`
+        // does not allocate either.
+        self.starts.reserve(budget + 1);
         self.starts.resize(buckets + 1, 0);
-        for p in positions {
-            let cell = finite(p).then(|| self.cell_of(p));
+        for k in 0..n {
+            let p = self.positions[k];
+            let cell = finite(&p).then(|| self.cell_of(&p));
             if let Some(c) = cell {
                 let b = self.bucket(c);
                 self.starts[b + 1] += 1;
@@ -176,7 +208,7 @@ impl NeighbourGrid {
         self.entries.clear();
         self.entries.resize(filled, (u32::MAX, Vector3::zeros()));
         // `starts[b]` is used as the insertion cursor of bucket b, then restored.
-        for (i, (cell, p)) in self.cells.iter().zip(positions).enumerate() {
+        for (i, (cell, p)) in self.cells.iter().zip(&self.positions).enumerate() {
             if let Some(c) = cell {
                 let b = self.bucket(*c);
                 let slot = self.starts[b] as usize;
@@ -188,7 +220,6 @@ impl NeighbourGrid {
             self.starts[b] = self.starts[b - 1];
         }
         self.starts[0] = 0;
-        Ok(())
     }
 
     /// The cell of a finite point (clamped into the box).
@@ -224,6 +255,111 @@ impl NeighbourGrid {
                 f(j, q, d2);
             }
         });
+    }
+
+    /// Calls `f(j, p_j, |p_i − p_j|²)` for every agent `j ≠ i` with
+    /// `|p_i − p_j|² ≤ radius²`, each exactly once, for **any** query
+    /// `radius` (m), also one larger than the grid's. It scans the
+    /// `k = ⌈radius / (R (1 + 2⁻²¹))⌉` cells on either side of the agent's
+    /// along each axis, `R` = [`NeighbourGrid::radius`], clipped to the
+    /// bounding box; on an axis where that span reaches the torus period it
+    /// scans every bucket index of the axis once. The order is deterministic:
+    /// by bucket (z, then y, then x, in the order the span crosses them), then
+    /// agent index.
+    ///
+    /// Nothing for an agent with a non-finite position, nor for a negative or
+    /// NaN `radius`; `radius = 0` reports the agents at exactly `p_i`.
+    ///
+    /// Cost: the agents in the scanned buckets, `(2k + 1)³` cells for bounded
+    /// density (27 up to a hair above `R`), at most every finite agent. No
+    /// allocation.
+    pub fn for_each_within(
+        &self,
+        i: usize,
+        radius: f64,
+        mut f: impl FnMut(usize, Vector3<f64>, f64),
+    ) {
+        let Some(cell) = self.cells.get(i).copied().flatten() else {
+            return;
+        };
+        if radius.is_nan() || radius < 0.0 {
+            return;
+        }
+        let p = self.positions[i];
+        let r2 = radius * radius;
+        let reach = self.reach(radius);
+        let axis = |a: usize| axis_runs(cell[a], reach, self.extent[a], self.period[a]);
+        let ((xs, nx), (ys, ny), (zs, nz)) = (axis(0), axis(1), axis(2));
+        let [px, py, _] = self.period;
+        for &(z0, z1) in &zs[..nz] {
+            for wz in z0..=z1 {
+                for &(y0, y1) in &ys[..ny] {
+                    for wy in y0..=y1 {
+                        let base = px * (wy + py * wz);
+                        // A run along x is a contiguous run of `entries`.
+                        for &(x0, x1) in &xs[..nx] {
+                            let start = self.starts[base + x0] as usize;
+                            let end = self.starts[base + x1 + 1] as usize;
+                            for &(j, q) in &self.entries[start..end] {
+                                let j = j as usize;
+                                if j == i {
+                                    continue;
+                                }
+                                let d2 = (q - p).norm_squared();
+                                if d2 <= r2 {
+                                    f(j, q, d2);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The cells a query of `radius` (≥ 0) scans on either side of the
+    /// agent's. A pair within `k R (1 + 2⁻²¹)` lies at most `k` cells apart
+    /// per axis: the cells are wider still, by `k 2⁻²¹` cells at least, which
+    /// absorbs rounding as for the 27-cell stencil. The cast saturates for
+    /// huge or infinite radii.
+    #[inline]
+    fn reach(&self, radius: f64) -> usize {
+        (radius / (self.radius * QUERY_SLACK)).ceil() as usize
+    }
+
+    /// The positions of the last rebuild, in agent order.
+    #[inline]
+    pub(crate) fn positions(&self) -> &[Vector3<f64>] {
+        &self.positions
+    }
+
+    /// The number of agents with a finite position at the last rebuild.
+    #[inline]
+    pub(crate) fn finite_len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// `Σ_b n_b²` over the buckets' occupancies `n_b`: proportional to the
+    /// distance tests of [`NeighbourGrid::for_each_pair`] (O(buckets)).
+    pub(crate) fn pair_load(&self) -> usize {
+        self.starts
+            .windows(2)
+            .map(|w| {
+                let n = (w[1] - w[0]) as usize;
+                n * n
+            })
+            .fold(0, usize::saturating_add)
+    }
+
+    /// The capacities of the buffers (for tests of allocation).
+    #[cfg(test)]
+    pub(crate) fn capacities(&self) -> [usize; 4] {
+        [
+            self.cells.capacity(),
+            self.starts.capacity(),
+            self.entries.capacity(),
+            self.positions.capacity(),
+        ]
     }
 
     /// Calls `f(j, p_j, |p − p_j|²)` for every agent within `radius` of the
@@ -365,6 +501,38 @@ impl NeighbourGrid {
     }
 }
 
+fn check_radius(radius: f64) -> Result<(), SafetyError> {
+    if radius.is_finite() && radius > 0.0 {
+        Ok(())
+    } else {
+        Err(SafetyError::NotPositive {
+            key: "radius",
+            value: radius,
+        })
+    }
+}
+
+/// The bucket indices along one axis of the cells `c − reach ..= c + reach`
+/// clipped to the box (`0..extent`, which holds `c`), as at most two runs
+/// `(first, last)` of consecutive indices modulo `period`, every index at
+/// most once: the whole period when the clipped span reaches it (the torus
+/// would bring the scan back to buckets already visited), else the span's
+/// residues, split in two where it crosses a fold.
+fn axis_runs(c: usize, reach: usize, extent: usize, period: usize) -> ([(usize, usize); 2], usize) {
+    let lo = c.saturating_sub(reach);
+    let hi = c.saturating_add(reach).min(extent.saturating_sub(1)).max(c);
+    let count = hi - lo + 1;
+    if count >= period {
+        return ([(0, period - 1), (0, 0)], 1);
+    }
+    let first = lo % period;
+    if first + count <= period {
+        ([(first, first + count - 1), (0, 0)], 1)
+    } else {
+        ([(first, period - 1), (0, first + count - period - 1)], 2)
+    }
+}
+
 /// Bucket periods: the extents if their product fits the budget, else the
 /// largest halved (rounding up, never below 3) until it does.
 fn fold_periods(extent: [usize; 3], budget: usize) -> [usize; 3] {
@@ -501,6 +669,164 @@ mod tests {
         );
     }
 
+    /// Agent `i`'s neighbours within `radius` by `for_each_within`, sorted
+    /// (duplicates kept, so a twice-visited agent shows).
+    fn within(grid: &NeighbourGrid, i: usize, radius: f64) -> Vec<usize> {
+        let mut found = Vec::new();
+        grid.for_each_within(i, radius, |j, q, d2| {
+            assert_eq!(q, grid.position(j));
+            assert_eq!(d2, (q - grid.position(i)).norm_squared());
+            found.push(j);
+        });
+        found.sort_unstable();
+        found
+    }
+
+    fn brute_within(positions: &[Vector3<f64>], i: usize, radius: f64) -> Vec<usize> {
+        (0..positions.len())
+            .filter(|&j| j != i && (positions[i] - positions[j]).norm_squared() <= radius * radius)
+            .collect()
+    }
+
+    #[test]
+    fn wide_queries_cross_the_folds_once() {
+        // Clusters 1e6 m apart fold onto shared buckets; a query reaching
+        // further than the periods must still visit each bucket once.
+        let mut positions = Vec::new();
+        for c in 0..40 {
+            let centre = Vector3::new(1e6 * (c % 7) as f64, -3e5 * (c / 7) as f64, 2.0 * c as f64);
+            for k in 0..5 {
+                let a = k as f64;
+                positions.push(centre + Vector3::new(0.9 * a, 0.4 * a.sin(), -0.3 * a));
+            }
+        }
+        positions.push(Vector3::new(f64::NAN, 0.0, 0.0));
+        let mut grid = NeighbourGrid::new(1.0).unwrap();
+        grid.rebuild(&positions).unwrap();
+        assert!(grid.buckets() < 1000, "{}", grid.buckets());
+        for radius in [0.0, 0.5, 1.0, 3.7, 40.0, 3e5, 1.1e6, 1e7, f64::INFINITY] {
+            for i in [0, 3, 77, 199] {
+                assert_eq!(
+                    within(&grid, i, radius),
+                    brute_within(&positions, i, radius),
+                    "{radius} {i}"
+                );
+            }
+        }
+        // Everyone within an infinite radius (except the NaN agent and itself).
+        assert_eq!(within(&grid, 0, f64::INFINITY).len(), positions.len() - 2);
+        grid.for_each_within(200, 1e9, |_, _, _| unreachable!());
+        grid.for_each_within(0, -1.0, |_, _, _| unreachable!());
+        grid.for_each_within(0, f64::NAN, |_, _, _| unreachable!());
+        grid.for_each_within(1000, 1.0, |_, _, _| unreachable!());
+        // Coincident agents at radius 0.
+        grid.rebuild(&[Vector3::zeros(), Vector3::x(), Vector3::zeros()])
+            .unwrap();
+        assert_eq!(within(&grid, 0, 0.0), vec![2]);
+    }
+
+    #[test]
+    fn a_hair_above_the_radius_still_scans_27_cells() {
+        let grid = NeighbourGrid::new(2.5).unwrap();
+        assert_eq!(grid.reach(0.0), 0);
+        assert_eq!(grid.reach(1e-9), 1);
+        assert_eq!(grid.reach(2.5), 1);
+        assert_eq!(grid.reach(2.5 * (1.0 + 1e-9)), 1);
+        assert_eq!(grid.reach(2.5 * 1.001), 2);
+        assert_eq!(grid.reach(5.0), 2);
+        assert_eq!(grid.reach(25.0), 10);
+        assert_eq!(grid.reach(f64::INFINITY), usize::MAX);
+        // An agent at the design speed up to rounding (a saturated nominal
+        // velocity's norm) gets an own radius within a few ulps of R.
+        let params = crate::SafetyParams::new(1.0, 2.0, 3.0).unwrap();
+        let grid = NeighbourGrid::new(params.radius).unwrap();
+        for ulps in 0..8 {
+            let speed = f64::from_bits(3.0f64.to_bits() + ulps);
+            let own = crate::SafetyParams::radius_for(1.0, 1.0, speed);
+            assert_eq!(grid.reach(own), 1, "{ulps} {own}");
+        }
+    }
+
+    #[test]
+    fn queries_just_beyond_a_cell_boundary() {
+        // Pairs at distances around R and 2R along each axis, far from the
+        // origin (rounding), queried at exactly those distances.
+        let gaps = [
+            1.0,
+            1.0 + 1e-12,
+            QUERY_SLACK,
+            1.0 + 1.0 / 1_048_576.0,
+            1.0 + 3e-6,
+            2.0,
+            2.0 * QUERY_SLACK,
+            2.0 + 1e-5,
+        ];
+        for offset in [0.0, 1e6 + 0.37] {
+            for axis in 0..3 {
+                let mut positions = vec![Vector3::repeat(offset)];
+                for &gap in &gaps {
+                    let mut p = Vector3::repeat(offset);
+                    p[axis] += gap;
+                    positions.push(p);
+                    p[axis] = offset - gap;
+                    positions.push(p);
+                }
+                let mut grid = NeighbourGrid::new(1.0).unwrap();
+                grid.rebuild(&positions).unwrap();
+                for i in 0..positions.len() {
+                    for &gap in &gaps {
+                        let radius = (positions[i] - positions[(i + 3) % positions.len()]).norm();
+                        for r in [gap, radius] {
+                            assert_eq!(within(&grid, i, r), brute_within(&positions, i, r));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn set_radius_rebuckets_like_a_new_grid() {
+        let positions: Vec<_> = (0..500)
+            .map(|i| {
+                let a = i as f64;
+                Vector3::new(
+                    40.0 * (0.37 * a).sin(),
+                    25.0 * (0.11 * a).cos(),
+                    (0.05 * a).sin(),
+                )
+            })
+            .collect();
+        let mut grid = NeighbourGrid::new(0.5).unwrap();
+        grid.rebuild(&positions).unwrap();
+        let capacity = (
+            grid.entries.capacity(),
+            grid.starts.capacity(),
+            grid.cells.capacity(),
+        );
+        for radius in [1.0, 4.0, 0.25, 60.0, 0.5] {
+            grid.set_radius(radius).unwrap();
+            let mut fresh = NeighbourGrid::new(radius).unwrap();
+            fresh.rebuild(&positions).unwrap();
+            assert_eq!(grid, fresh);
+            assert_eq!(grid_pairs(&grid), brute_pairs(&positions, radius));
+            assert_eq!(
+                capacity,
+                (
+                    grid.entries.capacity(),
+                    grid.starts.capacity(),
+                    grid.cells.capacity()
+                )
+            );
+        }
+        assert!(matches!(
+            grid.set_radius(0.0),
+            Err(SafetyError::NotPositive { key: "radius", .. })
+        ));
+        assert!(grid.set_radius(f64::INFINITY).is_err());
+        assert_eq!(grid.radius(), 0.5);
+    }
+
     fn cloud() -> impl Strategy<Value = (Vec<Vector3<f64>>, f64)> {
         (
             prop::collection::vec(prop::array::uniform3(-20.0f64..20.0), 0..300),
@@ -533,6 +859,29 @@ mod tests {
                     .filter(|&j| j != i && (positions[i] - positions[j]).norm_squared() <= radius * radius)
                     .collect();
                 prop_assert_eq!(mine, expected);
+            }
+        }
+
+        /// `for_each_within` at radii from 0.1 to 20 cells finds exactly the
+        /// agents the O(n²) search finds, each once (also on folded grids:
+        /// small radii over the 40 m clouds fold the torus).
+        #[test]
+        fn within_queries_match_brute_force(
+            (positions, radius) in cloud(),
+            factors in prop::collection::vec(0.1f64..20.0, 1..4),
+            nan in prop::option::of(0usize..300),
+        ) {
+            let mut positions = positions;
+            if let Some(k) = nan.filter(|&k| k < positions.len()) {
+                positions[k].y = f64::NAN;
+            }
+            let mut grid = NeighbourGrid::new(radius).unwrap();
+            grid.rebuild(&positions).unwrap();
+            for factor in factors {
+                let query = factor * radius;
+                for i in 0..positions.len() {
+                    prop_assert_eq!(within(&grid, i, query), brute_within(&positions, i, query));
+                }
             }
         }
 

@@ -57,7 +57,13 @@
 //! `R = V/a + √((V/a)² + d_safe²)`, `a = s α`, cannot make its constraint active
 //! ([`SafetyParams::radius_for`]), so only neighbours within `R` are considered, found with a
 //! [`NeighbourGrid`] (cells of side `R`, rebuilt in O(n) every step; no O(n²) at 100,000
-//! agents).
+//! agents). The filter stays exact for an agent faster than the grid was built for:
+//! [`SafetyLayer::filter_agent`] compares `|û_i|²` with the design speed `V_R²` of `R` (one
+//! comparison in the common case) and, above it, gathers the neighbours within the agent's own
+//! radius `r_i = radius_for(d_safe, a, |û_i|)` with the wide query
+//! [`NeighbourGrid::for_each_within`] (`⌈r_i/R⌉` cells on each side, every bucket once across
+//! the folds of the grid's torus). Either way the result is that of [`SafetyFilter::filter`]
+//! against the whole flock.
 //!
 //! # Handing the filtered velocity to the laws
 //!
@@ -91,8 +97,14 @@
 //! # Metrics
 //!
 //! [`StepMetrics::measure`] gives the minimum pairwise distance of a step and the number of
-//! pairs closer than `d_safe` from the grid; [`SafetySummary`] accumulates a run (minimum
-//! over the run, violating steps, violating pair-steps).
+//! pairs closer than `d_safe` from the grid ([`SafetyLayer::metrics`]); the count is complete
+//! (`d_safe ≤ R`), but the distance is only seen within the grid's radius (`∞` beyond).
+//! [`SafetyLayer::separation`] gives the same count and the **exact** minimum distance and
+//! closest pair whenever two agents have finite positions: when no pair is within `R` it
+//! re-buckets the flock in a scratch grid with a radius doubled until a pair is found (O(n)
+//! per attempt, starting from the last call's radius; see there for the cost).
+//! [`SafetySummary`] accumulates a run (minimum over the run, violating steps, violating
+//! pair-steps).
 //!
 //! # Symbols
 //!
@@ -132,6 +144,10 @@
 //! assert_eq!(layer.filter_agent(0, nominal[0]).velocity, nominal[0]);
 //! let metrics: StepMetrics = layer.metrics();
 //! assert_eq!(metrics.violations, 0);
+//! // 50 m apart, beyond the grid's radius (4 + √17 ≈ 8.1 m): only `separation` sees it.
+//! assert_eq!(metrics.min_distance, f64::INFINITY);
+//! let exact = layer.separation();
+//! assert_eq!((exact.min_distance, exact.closest), (50.0, Some((0, 1))));
 //! # Ok(())
 //! # }
 //! ```

@@ -8,10 +8,11 @@ use crate::grid::NeighbourGrid;
 pub struct StepMetrics {
     /// The smallest distance between two agents (m), or `f64::INFINITY` when
     /// no pair is within the grid's radius (every pair is then farther apart
-    /// than the radius; build the grid with a larger radius to log the exact
-    /// value for a spread-out flock).
+    /// than the radius; [`SafetyLayer::separation`](crate::SafetyLayer::separation)
+    /// gives the exact value for a spread-out flock).
     pub min_distance: f64,
-    /// The closest pair `(i, j)`, `i < j`, if any is within the radius.
+    /// The closest pair `(i, j)`, `i < j`, if any is within the radius (the
+    /// first the grid meets among equally close pairs).
     pub closest: Option<(usize, usize)>,
     /// Pairs closer than `d_safe`.
     pub violations: usize,
@@ -31,7 +32,9 @@ impl StepMetrics {
         };
         let mut min2 = f64::INFINITY;
         grid.for_each_pair(|i, j, d2| {
-            if d2 < min2 {
+            // The first pair counts even if its squared distance overflowed
+            // (coordinates beyond ~1e154 m, only reached by huge radii).
+            if d2 < min2 || metrics.closest.is_none() {
                 min2 = d2;
                 metrics.closest = Some((i, j));
             }
