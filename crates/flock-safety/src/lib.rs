@@ -78,21 +78,31 @@
 //!
 //! **Quadrotor.** The law tracks its virtual velocity through the backstepping error
 //! `Φ̇ = −e − k_Φ Φ + …`, so a *jump* of the virtual velocity is followed only at the rate
-//! `k_Φ` (0.1 /s for the thesis). The layer therefore works on the actual velocity and
-//! shapes the correction:
+//! `k_Φ` (0.1 /s for the thesis), and it pulls the vehicle back to `p_d(γ)` with the gain
+//! `k_e`: a velocity correction alone deflects the vehicle, the path error grows and the
+//! law pushes back ever harder (the correction would have to grow `k_e` = 5 times faster
+//! than the deflection), which saturates thrust and rates in a dense conflict. So the
+//! correction moves the law's *reference* instead ([`OffsetGuidance`]): the law tracks
+//! `p_d(γ) + q` with `q̇ = Δ` — it is evaluated at the position `p − q` with `(Δ, Δ̇)`
+//! fed forward — and the filter works on the actual velocity:
 //!
 //! ```text
-//! û_i = R_i v_i − Δ_i                         (free velocity: actual minus current correction)
-//! Δ*_i = filter(p_i, û_i, {p_j})               (this crate)
-//! Δ̇_i = λ (Δ*_i − Δ_i),   law: control_corrected(…, (Δ_i, Δ̇_i)),   Δ_i ← Δ_i + dt Δ̇_i
+//! û_i = R_i v_i − Δ_i                          (free velocity: actual minus current correction)
+//! r_i = −k_q q_i, |r_i| ≤ v_r                  (the way back to the path)
+//! Δ*_i = filter(p_i, û_i + r_i, {p_j}) − û_i    (= r_i when nothing is violated)
+//! Δ̇_i = λ (Δ*_i − Δ_i)                         ([`CorrectionShaper`], held over the step)
+//! law: control_corrected(state with p_i − q_i, …, (Δ_i, Δ̇_i))
+//! q_i ← q_i + dt Δ_i + ½ dt² Δ̇_i,   Δ_i ← Δ_i + dt Δ̇_i
 //! ```
 //!
-//! ([`CorrectionShaper`]). With `Δ̇` fed through `h₀`, `ṗ = p_d' v_d − k_e (p − p_d) + R (δ + Φ') + Δ`:
-//! the correction reaches the velocity at the rate `λ` instead of `k_Φ`. The barrier then
-//! holds up to that lag and the limits on thrust and rates (a margin in `d_safe` or a smaller
-//! `α` absorbs them; the tests measure it). When the conflict is over, `Δ* = 0`, `Δ` decays
-//! and snaps to zero, and the law is the thesis law again; along the way its Lyapunov
-//! derivative carries the extra term `eᵀRᵀΔ` only (see `control_corrected`).
+//! With `Δ̇` fed through `h₀`, `ṗ = p_d' v_d − k_e (p − q − p_d) + R (δ + Φ') + Δ`: the
+//! correction reaches the velocity at the rate `λ`, and a deflection along `q` is no path
+//! error. The barrier then holds up to that lag and the limits on thrust and rates (a
+//! smaller `α` or a faster `λ` absorbs them; flock-sim's report measures both). When the
+//! conflict is over the reference returns to the path at `k_q` (no faster than `v_r`),
+//! that return filtered too, and once `q` and `Δ` are negligible both are zeroed: the law
+//! is the thesis law again, bit for bit; along the way its Lyapunov derivative carries
+//! the extra term `eᵀRᵀΔ` only (see `control_corrected`).
 //!
 //! # Metrics
 //!
@@ -117,6 +127,7 @@
 //! | `Δ`, `u = û + Δ` | [`Filtered::correction`], [`Filtered::velocity`] |
 //! | `h_ij` | [`SafetyFilter::pair_barrier`] |
 //! | `λ` | [`CorrectionShaper::rate`] |
+//! | `q`, `k_q`, `v_r` | [`Avoidance::offset`], [`OffsetGuidance::return_rate`], [`OffsetGuidance::return_speed`] |
 //!
 //! # Example
 //!
@@ -159,6 +170,7 @@
 mod error;
 mod filter;
 mod grid;
+mod guidance;
 mod layer;
 mod metrics;
 mod shaper;
@@ -168,6 +180,7 @@ pub use filter::{
     FilterStatus, Filtered, GroundBarrier, MAX_CONSTRAINTS, Neighbour, SafetyFilter, SafetyParams,
 };
 pub use grid::NeighbourGrid;
+pub use guidance::{Avoidance, Guidance, OffsetGuidance};
 pub use layer::SafetyLayer;
 pub use metrics::{SafetySummary, StepMetrics};
 pub use shaper::CorrectionShaper;
