@@ -152,6 +152,24 @@ fn report(
             None => format!("none ({})", lambda2_absent(scenario)),
         },
     ));
+    if let (Some(d_safe), Some(min)) = (summary.d_safe, summary.min_distance) {
+        let when = match (summary.min_distance_time, summary.min_distance_agents) {
+            (Some(t), Some([i, j])) => format!(" at {} s (agents {i}, {j})", number(t)),
+            _ => String::new(),
+        };
+        lines.push((
+            "min distance",
+            format!("{} m{when}; d_safe = {} m", number(min), number(d_safe)),
+        ));
+        lines.push((
+            "violations",
+            format!(
+                "{} pair-steps closer than d_safe, in {} steps",
+                summary.violations.unwrap_or(0),
+                summary.violating_steps.unwrap_or(0)
+            ),
+        ));
+    }
     if let Some(wall) = summary.wall_seconds {
         lines.push(("wall time", format!("{} s", number(wall))));
     }

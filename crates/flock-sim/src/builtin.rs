@@ -1,6 +1,7 @@
 //! The built-in scenarios: the six thesis simulations of MATH.md §8, the
 //! agreement examples of thesis §2.2.4 and the thesis's six-drone flock over
-//! imperfect networks (SCENARIOS.md "Networks"), embedded from
+//! imperfect networks (SCENARIOS.md "Networks"), and the safety and physics
+//! scenarios beyond the thesis, embedded from
 //! `scenarios/*.toml`.
 
 use crate::error::ScenarioError;
@@ -90,6 +91,22 @@ pub const BUILTINS: &[Builtin] = &[
         "net_leave_join",
         "six quadrotors, levels graph, drone 3 leaves at 20 s and re-joins at 50 s"
     ),
+    builtin!(
+        "safety_crossing_off",
+        "six quadrotors crossing at one point, separation measured only"
+    ),
+    builtin!(
+        "safety_crossing_on",
+        "six quadrotors crossing at one point through the safety layer (d_safe 1 m)"
+    ),
+    builtin!(
+        "safety_crossing_physics",
+        "the safe crossing with drag, inner rate loop, thrust lag and ground"
+    ),
+    builtin!(
+        "physics_flock",
+        "the thesis six-drone flock with drag, inner rate loop, thrust lag and ground"
+    ),
 ];
 
 /// The names of the six thesis simulations of MATH.md §8.
@@ -112,6 +129,16 @@ pub const NETWORK_SCENARIOS: &[&str] = &[
     "net_delay_extrapolate",
     "net_events",
     "net_leave_join",
+];
+
+/// Beyond the thesis: collision avoidance and the physical effects it left
+/// as future work (`[safety]`, `[physics]`); `cargo xtask reproduce` writes
+/// them to `docs/reproduction/safety/`.
+pub const SAFETY_SCENARIOS: &[&str] = &[
+    "safety_crossing_off",
+    "safety_crossing_on",
+    "safety_crossing_physics",
+    "physics_flock",
 ];
 
 /// The built-in scenario called `name`.

@@ -176,11 +176,6 @@ pub enum Invalid {
         /// The step (s).
         dt: f64,
     },
-    /// A `[safety]` table given to the simulator, which does not run the
-    /// layer yet (it is parsed and validated; running it would otherwise
-    /// silently fly without collision avoidance).
-    #[error("the safety layer is not yet run by the simulator (parsed and validated only)")]
-    SafetyNotInLoop,
     /// A key that needs another key of its table.
     #[error("requires {other} in the same table")]
     Requires {
@@ -369,6 +364,10 @@ pub enum SimError {
     /// scenarios are validated before they run).
     #[error("network: {0}")]
     Network(#[from] ConsensusError),
+    /// The safety layer refused its inputs (a bug, not a user error:
+    /// scenarios are validated before they run).
+    #[error("safety layer: {0}")]
+    Safety(#[from] flock_safety::SafetyError),
 }
 
 impl SimError {

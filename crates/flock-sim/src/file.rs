@@ -262,7 +262,7 @@ pub struct SafetyTable {
     /// The safe distance (m, required).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub d_safe: Option<f64>,
-    /// The barrier gain α (1/s, default 1).
+    /// The barrier gain α (1/s, default 0.5).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha: Option<f64>,
     /// The quadrotor correction shaper's rate λ (1/s, default 10).
@@ -271,9 +271,29 @@ pub struct SafetyTable {
     /// Deadlock-breaking swerve (default 0.5).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swerve: Option<f64>,
+    /// Quadrotors: the rate at which the reference offset returns to the
+    /// path (1/s, default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub return_rate: Option<f64>,
     /// Minimum altitude of drones (m; absent: no ground barrier).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ground_altitude: Option<f64>,
+    /// `"filter"` (default: the layer changes the commands) or `"monitor"`
+    /// (separation measured and logged, commands untouched).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<SafetyMode>,
+}
+
+/// `[safety] mode = …`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SafetyMode {
+    /// The layer filters the commands (the default).
+    #[default]
+    Filter,
+    /// The layer only measures the separation: the commands are those of the
+    /// scenario without `[safety]`, bit for bit.
+    Monitor,
 }
 
 /// `[network] delay_mode = …`.

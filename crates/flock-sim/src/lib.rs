@@ -44,11 +44,26 @@
 //! logged `input` columns are then the *actual* thrust and body rates at
 //! `t_k`, and the actual thrust starts at the hover trim `m g`. The step must
 //! satisfy `dt · max(ω_bw, √k_I, 1/τ_T) ≤ 1`. Without the table the
-//! quadrotor runs on its own fleet variant, bit for bit as before. A
-//! `[safety]` table (`d_safe`, `alpha` = 1, `lambda` = 10, `swerve` = ½,
-//! `ground_altitude`) is parsed and validated into [`Safety`], but the
-//! simulator does not run the layer yet and refuses such a scenario
-//! ([`Invalid::SafetyNotInLoop`]).
+//! quadrotor runs on its own fleet variant, bit for bit as before.
+//!
+//! With a `[safety]` table (unicycles and quadrotors) the collision-avoidance
+//! layer of flock-safety runs in the loop: every step the agents' controlled
+//! points (quadrotors `p`, unicycles the offset point `p + R ε`) are
+//! bucketed in its neighbour grid, the separation is measured (the exact
+//! smallest pairwise distance, and the pairs closer than `d_safe`), and each
+//! agent's command goes through the barrier filter in the same parallel pass
+//! as its law: unicycles filter the offset point's velocity and apply the
+//! correction at once; quadrotors move their reference by the shaped
+//! correction ([`flock_safety::OffsetGuidance`]). Keys: `d_safe` (required),
+//! `alpha` (½ /s), `lambda` (10 /s, `λ dt ≤ 1`), `swerve` (½),
+//! `return_rate` (1 /s), `ground_altitude` (quadrotors; none) and `mode`
+//! (`"filter"`, or `"monitor"`: measure only, commands untouched bit for
+//! bit). `trajectory.csv` then ends with a `min_dist` column and
+//! `summary.json` reports `d_safe`, `min_distance` (with its time and pair),
+//! `violations` (pair-steps closer than `d_safe`), `violating_steps`,
+//! `filter_active_steps` and `filter_last_active_time`
+//! ([`Simulation::safety_report`]). Without the table the plain pass runs:
+//! no per-agent cost, results unchanged.
 //!
 //! Integrator agents run the agreement protocol instead:
 //! `u_i = Σ_j w_ij (x_j − x_i)`, `x ← x + dt u`. In `tracking` timing
@@ -133,11 +148,11 @@ mod scenario;
 mod sim;
 
 pub use builtin::{
-    BUILTINS, Builtin, NETWORK_SCENARIOS, THESIS_SCENARIOS, find as find_builtin,
+    BUILTINS, Builtin, NETWORK_SCENARIOS, SAFETY_SCENARIOS, THESIS_SCENARIOS, find as find_builtin,
     load as load_builtin,
 };
 pub use error::{Invalid, ScenarioError, SimError};
-pub use file::{Location, VehicleKind};
+pub use file::{Location, SafetyMode, VehicleKind};
 pub use flock_consensus::{DelayMode, EventTrigger, Receive};
 pub use output::{
     CONSENSUS_SPREAD, RunOptions, SETTLE_TOLERANCE, Summary, SummaryBuilder, Tee, TrajectoryWriter,
@@ -147,7 +162,7 @@ pub use scenario::{
     Agent, DEFAULT_GRAVITY, DEFAULT_LOG_INTERVAL, DEFAULT_SPEED, Fleet, Formation, Membership,
     Network, NetworkSwitch, Safety, Scenario,
 };
-pub use sim::{AgentRow, NetworkReport, Observer, OwnedSample, Sample, Simulation};
+pub use sim::{AgentRow, NetworkReport, Observer, OwnedSample, SafetyReport, Sample, Simulation};
 
 /// Loads a scenario from a file path, or a built-in scenario by name when no
 /// such file exists and the argument has no `.toml` extension.

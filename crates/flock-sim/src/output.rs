@@ -4,7 +4,7 @@
 use crate::error::SimError;
 use crate::file::VehicleKind;
 use crate::scenario::Scenario;
-use crate::sim::{NetworkReport, Observer, Sample, Simulation};
+use crate::sim::{NetworkReport, Observer, SafetyReport, Sample, Simulation};
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -71,6 +71,34 @@ pub struct Summary {
     /// (1-based agent numbers; an agent without links is a group of its own).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_groups: Option<Vec<Vec<usize>>>,
+    /// With `[safety]`: the safe distance `d_safe` (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d_safe: Option<f64>,
+    /// With `[safety]`: the smallest distance between two agents' controlled
+    /// points over every step `0..=N` (m; null for a lone agent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_distance: Option<f64>,
+    /// With `[safety]`: when it occurred (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_distance_time: Option<f64>,
+    /// With `[safety]`: the pair (1-based agent numbers).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_distance_agents: Option<[usize; 2]>,
+    /// With `[safety]`: pair-steps closer than `d_safe` (a pair too close for
+    /// ten steps counts ten).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub violations: Option<u64>,
+    /// With `[safety]`: steps with at least one pair closer than `d_safe`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub violating_steps: Option<u64>,
+    /// With `[safety]`: steps at which the filter changed at least one
+    /// command (0 with `mode = "monitor"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter_active_steps: Option<u64>,
+    /// With `[safety]`: the last time the filter changed a command (s; null
+    /// if never): from then on the path-following laws run alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter_last_active_time: Option<Option<f64>>,
     /// Quadrotors: the largest `‖RᵀR − I‖` over the logged rows.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_orthonormality_error: Option<f64>,
@@ -122,6 +150,14 @@ impl SummaryBuilder {
                 messages_sent: None,
                 messages_delivered: None,
                 final_groups: None,
+                d_safe: None,
+                min_distance: None,
+                min_distance_time: None,
+                min_distance_agents: None,
+                violations: None,
+                violating_steps: None,
+                filter_active_steps: None,
+                filter_last_active_time: None,
                 max_orthonormality_error: None,
                 wall_seconds: None,
                 agent_steps_per_second: None,
@@ -152,6 +188,20 @@ impl SummaryBuilder {
                 .map(|g| g.iter().map(|a| a + 1).collect())
                 .collect(),
         );
+    }
+
+    /// Records what the safety layer of the run measured (see
+    /// [`Simulation::safety_report`]).
+    pub fn safety(&mut self, report: &SafetyReport) {
+        let s = &mut self.summary;
+        s.d_safe = Some(report.d_safe);
+        s.min_distance = Some(report.min_distance);
+        s.min_distance_time = report.min_at.map(|(k, _, _)| k as f64 * s.dt);
+        s.min_distance_agents = report.min_at.map(|(_, i, j)| [i + 1, j + 1]);
+        s.violations = Some(report.violations);
+        s.violating_steps = Some(report.violating_steps);
+        s.filter_active_steps = Some(report.active_steps);
+        s.filter_last_active_time = Some(report.last_active_step.map(|k| k as f64 * s.dt));
     }
 
     /// Records the measured wall time (of the steps actually run: a failed
@@ -372,9 +422,9 @@ impl<W: Write> Observer for TrajectoryWriter<W> {
             message: e.to_string(),
         };
         if !self.header_written {
-            self.out
-                .write_record(csv_header(sample.vehicle))
-                .map_err(err)?;
+            let header = csv_header(sample.vehicle).iter().copied();
+            let extra = sample.min_distance.map(|_| "min_dist");
+            self.out.write_record(header.chain(extra)).map_err(err)?;
             self.header_written = true;
         }
         for (i, row) in sample.rows.iter().enumerate() {
@@ -384,7 +434,10 @@ impl<W: Write> Observer for TrajectoryWriter<W> {
             self.buffer.clear();
             let _ = write!(self.buffer, "{}", i + 1);
             self.out.write_field(&self.buffer).map_err(err)?;
-            for v in csv_values(sample.vehicle, row) {
+            for v in csv_values(sample.vehicle, row)
+                .into_iter()
+                .chain(sample.min_distance)
+            {
                 self.buffer.clear();
                 let _ = write!(self.buffer, "{v:?}");
                 self.out.write_field(&self.buffer).map_err(err)?;
@@ -477,6 +530,9 @@ pub fn run_to_folder(
     }
     if let Some(report) = sim.network_report() {
         summary.network(&report);
+    }
+    if let Some(report) = sim.safety_report() {
+        summary.safety(&report);
     }
     if options.measurements {
         summary.measured(wall);

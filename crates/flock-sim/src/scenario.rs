@@ -3,8 +3,8 @@
 use crate::error::{Invalid, ScenarioError, SimError};
 use crate::file::{
     self, AgentTable, ControllerTable, DelayModeKind, FormationTable, KeyStep, NetworkTable,
-    Numbers, PathTable, PhysicsTable, ReceiveKind, SafetyTable, ScenarioFile, TimingKind,
-    VehicleKind, WeightsKind,
+    Numbers, PathTable, PhysicsTable, ReceiveKind, SafetyMode, SafetyTable, ScenarioFile,
+    TimingKind, VehicleKind, WeightsKind,
 };
 use KeyStep::{At, Index, Key};
 use flock_consensus::{DelayMode, EventTrigger, NetworkConfig, Presence, Receive, Switch};
@@ -34,14 +34,19 @@ pub struct Safety {
     /// The safe distance between controlled points (m; drones: `p`,
     /// unicycles: the offset point).
     pub d_safe: f64,
-    /// The barrier gain `α` (1/s, default 1).
+    /// The barrier gain `α` (1/s, default ½).
     pub alpha: f64,
     /// The quadrotor correction shaper's rate `λ` (1/s, default 10; `λ dt ≤ 1`).
     pub lambda: f64,
     /// Deadlock-breaking swerve (≥ 0, default ½).
     pub swerve: f64,
+    /// Quadrotors: the rate `k_q` (1/s, default 1) at which the reference
+    /// offset returns to the path after a conflict.
+    pub return_rate: f64,
     /// A minimum altitude for drones (m), or none.
     pub ground_altitude: Option<f64>,
+    /// Filter the commands, or only measure the separation.
+    pub mode: SafetyMode,
 }
 
 impl Safety {
@@ -49,10 +54,12 @@ impl Safety {
     pub fn new(d_safe: f64) -> Self {
         Self {
             d_safe,
-            alpha: 1.0,
+            alpha: 0.5,
             lambda: 10.0,
             swerve: 0.5,
+            return_rate: 1.0,
             ground_altitude: None,
+            mode: SafetyMode::Filter,
         }
     }
 }
@@ -937,7 +944,9 @@ fn safety(t: &SafetyTable) -> Result<Safety, Fail> {
         alpha: t.alpha.unwrap_or(defaults.alpha),
         lambda: t.lambda.unwrap_or(defaults.lambda),
         swerve: t.swerve.unwrap_or(defaults.swerve),
+        return_rate: t.return_rate.unwrap_or(defaults.return_rate),
         ground_altitude: t.ground_altitude,
+        mode: t.mode.unwrap_or_default(),
     })
 }
 
@@ -967,6 +976,7 @@ fn check_safety(s: &Safety, vehicle: VehicleKind, dt: f64) -> Result<(), Fail> {
         ));
     }
     non_negative(s.swerve).map_err(|r| (key("swerve"), r))?;
+    positive(s.return_rate).map_err(|r| (key("return_rate"), r))?;
     if let Some(z) = s.ground_altitude {
         if vehicle != VehicleKind::Quadrotor {
             return Err((

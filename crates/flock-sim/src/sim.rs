@@ -1,17 +1,22 @@
 //! The sampled-data stepping loop of MATH.md §6.
 
 use crate::error::SimError;
-use crate::file::VehicleKind;
-use crate::scenario::{Fleet, Scenario};
+use crate::file::{SafetyMode, VehicleKind};
+use crate::scenario::{Fleet, Safety, Scenario};
 use flock_consensus::{MessageNetwork, SpeedConsensus, neighbour_disagreement};
 use flock_control::{
-    Path, Path2, Path3, QuadrotorController, SpeedAssignment, Timing, UnicycleController,
+    Path, Path2, Path3, QuadrotorController, QuadrotorOutput, SpeedAssignment, Timing,
+    UnicycleController, UnicycleOutput,
 };
 use flock_dynamics::{
     Model, Quadrotor, QuadrotorInput, QuadrotorLimits, QuadrotorState, RigidQuadrotor,
     RigidQuadrotorState, Unicycle, UnicycleLimits, UnicycleState, euler_zyx, orthonormality_error,
 };
 use flock_graph::Graph;
+use flock_safety::{
+    Avoidance, GroundBarrier, OffsetGuidance, SafetyLayer, SafetyParams, SafetySummary, StepMetrics,
+};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 
 /// Agents per rayon task: below this a step runs on one thread.
@@ -58,6 +63,9 @@ pub struct Sample<'a> {
     pub vehicle: VehicleKind,
     /// One row per agent, in agent order.
     pub rows: &'a [AgentRow],
+    /// With `[safety]`: the smallest distance between two agents' controlled
+    /// points at `t_k` (m; infinite for a lone agent). `None` without the table.
+    pub min_distance: Option<f64>,
 }
 
 /// An owned [`Sample`], as yielded by [`Simulation::samples`].
@@ -69,6 +77,8 @@ pub struct OwnedSample {
     pub time: f64,
     /// One row per agent.
     pub rows: Vec<AgentRow>,
+    /// With `[safety]`: the smallest pairwise distance at `t_k` (m).
+    pub min_distance: Option<f64>,
 }
 
 /// Receives every logged sample of a run.
@@ -115,6 +125,39 @@ trait AgentLaw: Sync {
         row: Option<&mut AgentRow>,
         integrate: bool,
     ) -> bool;
+
+    /// The agent's controlled point, which the safety layer keeps apart from
+    /// the others' (drones: `p`; unicycles: the offset point `p + R ε`).
+    fn point(&self, state: &Self::State) -> Vector3<f64>;
+
+    /// [`AgentLaw::agent`] with the safety layer in the loop: the law's
+    /// velocity is filtered against the neighbours at `t_k` and the command
+    /// corrected (module docs of flock-safety). `avoidance` is the agent's
+    /// reference offset and its rate (quadrotors; unused by unicycles). Returns the
+    /// health of the agent and whether the filter was active.
+    #[allow(clippy::too_many_arguments)]
+    fn agent_safe(
+        &self,
+        i: usize,
+        state: &mut Self::State,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        avoidance: &mut Avoidance,
+        guard: &Guard<'_>,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> (bool, bool);
+}
+
+/// What [`AgentLaw::agent_safe`] reads of the safety layer: the grid and
+/// filter updated at `t_k`, and the quadrotors' guidance.
+#[derive(Debug, Clone, Copy)]
+struct Guard<'a> {
+    layer: &'a SafetyLayer,
+    guidance: OffsetGuidance,
 }
 
 /// The in-register health check of one agent after its step: everything
@@ -139,13 +182,14 @@ fn advance_target(gamma: &mut f64, gamma_dot: &mut f64, gamma_ddot: f64, dt: f64
     }
 }
 
-impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits> {
-    type State = UnicycleState;
-
+impl UnicycleFleet {
+    /// Saturates the law's output, fills the row, integrates; the health.
     #[inline]
-    fn agent(
+    #[allow(clippy::too_many_arguments)]
+    fn apply(
         &self,
-        i: usize,
+        path: &Path2,
+        out: &UnicycleOutput,
         state: &mut UnicycleState,
         gamma: &mut f64,
         gamma_dot: &mut f64,
@@ -155,10 +199,6 @@ impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>
         row: Option<&mut AgentRow>,
         integrate: bool,
     ) -> bool {
-        let path = &self.paths[i];
-        let out = self
-            .controller
-            .control(state, path, *gamma, *gamma_dot, speed);
         let u = self.limits.saturate(out.input);
         if let Some(row) = row {
             let p = path.sample(*gamma).p;
@@ -183,14 +223,14 @@ impl AgentLaw for PathFleet<Path2, UnicycleController, Unicycle, UnicycleLimits>
     }
 }
 
-impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimits> {
-    type State = QuadrotorState;
+impl AgentLaw for UnicycleFleet {
+    type State = UnicycleState;
 
     #[inline]
     fn agent(
         &self,
         i: usize,
-        state: &mut QuadrotorState,
+        state: &mut UnicycleState,
         gamma: &mut f64,
         gamma_dot: &mut f64,
         speed: SpeedAssignment,
@@ -203,6 +243,110 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
         let out = self
             .controller
             .control(state, path, *gamma, *gamma_dot, speed);
+        self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        )
+    }
+
+    #[inline]
+    fn point(&self, state: &UnicycleState) -> Vector3<f64> {
+        let p = self.controller.offset_point(state);
+        Vector3::new(p.x, p.y, 0.0)
+    }
+
+    /// The law assigns the offset point's velocity directly, so the filtered
+    /// velocity applies at once: nominal `û` = the offset point's velocity
+    /// under the unsaturated law, then `control_corrected` with `Δ*`.
+    #[inline]
+    fn agent_safe(
+        &self,
+        i: usize,
+        state: &mut UnicycleState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        _avoidance: &mut Avoidance,
+        guard: &Guard<'_>,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> (bool, bool) {
+        let path = &self.paths[i];
+        let mut out = self
+            .controller
+            .control(state, path, *gamma, *gamma_dot, speed);
+        let nominal = self.controller.offset_point_velocity(state, &out.input);
+        let filtered = guard
+            .layer
+            .filter_agent(i, Vector3::new(nominal.x, nominal.y, 0.0));
+        let active = filtered.is_active();
+        if active {
+            out = self.controller.control_corrected(
+                state,
+                path,
+                *gamma,
+                *gamma_dot,
+                speed,
+                filtered.correction.xy(),
+            );
+        }
+        let ok = self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        );
+        (ok, active)
+    }
+}
+
+/// The quadrotor's command through the safety layer
+/// ([`OffsetGuidance`]): the law evaluated at the position `p − q` with the
+/// correction `(Δ, Δ̇)`; with nothing to do, the plain law. Returns the
+/// law's output and the guidance (to advance the state with).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn quadrotor_safe_command(
+    controller: &QuadrotorController,
+    state: &QuadrotorState,
+    path: &Path3,
+    i: usize,
+    gamma: f64,
+    gamma_dot: f64,
+    speed: SpeedAssignment,
+    avoidance: &Avoidance,
+    guard: &Guard<'_>,
+) -> (QuadrotorOutput, flock_safety::Guidance) {
+    let guidance = guard
+        .guidance
+        .guide(guard.layer, i, state.inertial_velocity(), avoidance);
+    let out = if guidance.is_idle() {
+        controller.control(state, path, gamma, gamma_dot, speed)
+    } else {
+        let shifted = QuadrotorState {
+            position: state.position - guidance.offset,
+            ..*state
+        };
+        controller.control_corrected(&shifted, path, gamma, gamma_dot, speed, guidance.command)
+    };
+    (out, guidance)
+}
+
+impl QuadrotorFleet {
+    /// Saturates the law's output, fills the row, integrates; the health.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn apply(
+        &self,
+        path: &Path3,
+        out: &QuadrotorOutput,
+        state: &mut QuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> bool {
         let u: QuadrotorInput = self.limits.saturate(out.input);
         if let Some(row) = row {
             let input = [u.thrust, u.omega.x, u.omega.y, u.omega.z];
@@ -226,6 +370,73 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, Quadrotor, QuadrotorLimi
             *gamma,
             *gamma_dot,
         )
+    }
+}
+
+impl AgentLaw for QuadrotorFleet {
+    type State = QuadrotorState;
+
+    #[inline]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut QuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> bool {
+        let path = &self.paths[i];
+        let out = self
+            .controller
+            .control(state, path, *gamma, *gamma_dot, speed);
+        self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        )
+    }
+
+    #[inline]
+    fn point(&self, state: &QuadrotorState) -> Vector3<f64> {
+        state.position
+    }
+
+    #[inline]
+    fn agent_safe(
+        &self,
+        i: usize,
+        state: &mut QuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        avoidance: &mut Avoidance,
+        guard: &Guard<'_>,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> (bool, bool) {
+        let path = &self.paths[i];
+        let (out, guidance) = quadrotor_safe_command(
+            &self.controller,
+            state,
+            path,
+            i,
+            *gamma,
+            *gamma_dot,
+            speed,
+            avoidance,
+            guard,
+        );
+        let ok = self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        );
+        if integrate {
+            *avoidance = guard.guidance.advance(&guidance, dt);
+        }
+        (ok && avoidance.is_finite(), guidance.filtered.is_active())
     }
 }
 
@@ -269,13 +480,15 @@ fn attitude_velocity_sum(state: &QuadrotorState) -> f64 {
 /// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
 /// `(p, R, v)` = `state.base`; the row logs the *actual* thrust and body rates
 /// at `t_k` (with an inner loop or a thrust lag they lag the command).
-impl AgentLaw for PathFleet<Path3, QuadrotorController, RigidQuadrotor, QuadrotorLimits> {
-    type State = RigidQuadrotorState;
-
+impl RigidQuadrotorFleet {
+    /// Saturates the law's output, fills the row (with the actual thrust and
+    /// rates), integrates; the health.
     #[inline]
-    fn agent(
+    #[allow(clippy::too_many_arguments)]
+    fn apply(
         &self,
-        i: usize,
+        path: &Path3,
+        out: &QuadrotorOutput,
         state: &mut RigidQuadrotorState,
         gamma: &mut f64,
         gamma_dot: &mut f64,
@@ -285,10 +498,6 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, RigidQuadrotor, Quadroto
         row: Option<&mut AgentRow>,
         integrate: bool,
     ) -> bool {
-        let path = &self.paths[i];
-        let out = self
-            .controller
-            .control(&state.base, path, *gamma, *gamma_dot, speed);
         let u: QuadrotorInput = self.limits.saturate(out.input);
         if let Some(row) = row {
             let input = [state.thrust, state.omega.x, state.omega.y, state.omega.z];
@@ -315,48 +524,129 @@ impl AgentLaw for PathFleet<Path3, QuadrotorController, RigidQuadrotor, Quadroto
     }
 }
 
+/// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
+/// `(p, R, v)` = `state.base`; the row logs the *actual* thrust and body rates
+/// at `t_k` (with an inner loop or a thrust lag they lag the command).
+impl AgentLaw for RigidQuadrotorFleet {
+    type State = RigidQuadrotorState;
+
+    #[inline]
+    fn agent(
+        &self,
+        i: usize,
+        state: &mut RigidQuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> bool {
+        let path = &self.paths[i];
+        let out = self
+            .controller
+            .control(&state.base, path, *gamma, *gamma_dot, speed);
+        self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        )
+    }
+
+    #[inline]
+    fn point(&self, state: &RigidQuadrotorState) -> Vector3<f64> {
+        state.base.position
+    }
+
+    #[inline]
+    fn agent_safe(
+        &self,
+        i: usize,
+        state: &mut RigidQuadrotorState,
+        gamma: &mut f64,
+        gamma_dot: &mut f64,
+        avoidance: &mut Avoidance,
+        guard: &Guard<'_>,
+        speed: SpeedAssignment,
+        dt: f64,
+        timing: Timing,
+        row: Option<&mut AgentRow>,
+        integrate: bool,
+    ) -> (bool, bool) {
+        let path = &self.paths[i];
+        let (out, guidance) = quadrotor_safe_command(
+            &self.controller,
+            &state.base,
+            path,
+            i,
+            *gamma,
+            *gamma_dot,
+            speed,
+            avoidance,
+            guard,
+        );
+        let ok = self.apply(
+            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
+        );
+        if integrate {
+            *avoidance = guard.guidance.advance(&guidance, dt);
+        }
+        (ok && avoidance.is_finite(), guidance.filtered.is_active())
+    }
+}
+
 /// One agent's slots in the zipped per-agent arrays.
 type AgentItem<'a, S> = (
     usize,
     ((&'a mut S, (&'a mut f64, &'a mut f64)), &'a mut AgentRow),
 );
 
-/// Runs `fleet.agent` over every agent, on `pool` when given. Every agent
+/// What every agent's step of a pass shares.
+#[derive(Clone, Copy)]
+struct StepArgs<'a> {
+    v_d: &'a [f64],
+    v_d_dot: &'a [f64],
+    dt: f64,
+    timing: Timing,
+    log: bool,
+    integrate: bool,
+    pool: Option<&'a rayon::ThreadPool>,
+}
+
+impl StepArgs<'_> {
+    #[inline]
+    fn speed(&self, i: usize) -> SpeedAssignment {
+        SpeedAssignment {
+            v_d: self.v_d[i],
+            v_d_dot: self.v_d_dot[i],
+        }
+    }
+}
+
+/// Runs `fleet.agent` over every agent, on the pool when given. Every agent
 /// reads only its own data and the speed assignment computed before, so the
 /// result does not depend on the split.
-#[allow(clippy::too_many_arguments)]
 fn for_each_agent<F: AgentLaw>(
     fleet: &F,
     states: &mut [F::State],
     gamma: &mut [f64],
     gamma_dot: &mut [f64],
     rows: &mut [AgentRow],
-    v_d: &[f64],
-    v_d_dot: &[f64],
-    dt: f64,
-    timing: Timing,
-    log: bool,
-    integrate: bool,
-    pool: Option<&rayon::ThreadPool>,
+    args: &StepArgs<'_>,
 ) -> bool {
     let body = |(i, ((s, (g, gd)), row)): AgentItem<'_, F::State>| {
-        let speed = SpeedAssignment {
-            v_d: v_d[i],
-            v_d_dot: v_d_dot[i],
-        };
         fleet.agent(
             i,
             s,
             g,
             gd,
-            speed,
-            dt,
-            timing,
-            log.then_some(row),
-            integrate,
+            args.speed(i),
+            args.dt,
+            args.timing,
+            args.log.then_some(row),
+            args.integrate,
         )
     };
-    match pool {
+    match args.pool {
         Some(pool) => pool.install(|| {
             states
                 .par_iter_mut()
@@ -374,6 +664,210 @@ fn for_each_agent<F: AgentLaw>(
             .enumerate()
             .fold(true, |ok, item| ok & body(item)),
     }
+}
+
+/// [`for_each_agent`] through the safety layer ([`AgentLaw::agent_safe`]);
+/// also counts the agents whose filter was active. The layer was updated
+/// with everyone's point at `t_k` before, and each filter call reads only
+/// that and the agent's own state: bit-identical on any number of threads.
+#[allow(clippy::too_many_arguments)]
+fn for_each_agent_safe<F: AgentLaw>(
+    fleet: &F,
+    states: &mut [F::State],
+    gamma: &mut [f64],
+    gamma_dot: &mut [f64],
+    rows: &mut [AgentRow],
+    corrections: &mut [Avoidance],
+    guard: &Guard<'_>,
+    args: &StepArgs<'_>,
+) -> (bool, u64) {
+    let body = |(i, (((s, (g, gd)), row), c)): SafeItem<'_, F::State>| {
+        let (ok, active) = fleet.agent_safe(
+            i,
+            s,
+            g,
+            gd,
+            c,
+            guard,
+            args.speed(i),
+            args.dt,
+            args.timing,
+            args.log.then_some(row),
+            args.integrate,
+        );
+        (ok, u64::from(active))
+    };
+    let join = |a: (bool, u64), b: (bool, u64)| (a.0 & b.0, a.1 + b.1);
+    match args.pool {
+        Some(pool) => pool.install(|| {
+            states
+                .par_iter_mut()
+                .zip(gamma.par_iter_mut().zip(gamma_dot.par_iter_mut()))
+                .zip(rows.par_iter_mut())
+                .zip(corrections.par_iter_mut())
+                .enumerate()
+                .with_min_len(PARALLEL_GRAIN)
+                .map(body)
+                .reduce(|| (true, 0), join)
+        }),
+        None => states
+            .iter_mut()
+            .zip(gamma.iter_mut().zip(gamma_dot.iter_mut()))
+            .zip(rows.iter_mut())
+            .zip(corrections.iter_mut())
+            .enumerate()
+            .fold((true, 0), |acc, item| join(acc, body(item))),
+    }
+}
+
+/// One agent's slots with its safety correction.
+type SafeItem<'a, S> = (
+    usize,
+    (
+        ((&'a mut S, (&'a mut f64, &'a mut f64)), &'a mut AgentRow),
+        &'a mut Avoidance,
+    ),
+);
+
+/// One pass of a path-following fleet: measures the separation and runs the
+/// agents through the safety layer when the scenario has one, else the plain
+/// [`for_each_agent`] (no per-agent cost without `[safety]`).
+#[allow(clippy::too_many_arguments)]
+fn fleet_pass<F: AgentLaw>(
+    fleet: &F,
+    states: &mut [F::State],
+    gamma: &mut [f64],
+    gamma_dot: &mut [f64],
+    rows: &mut [AgentRow],
+    safety: Option<&mut SafetyRun>,
+    k: usize,
+    args: &StepArgs<'_>,
+) -> Result<bool, SimError> {
+    let Some(run) = safety else {
+        return Ok(for_each_agent(fleet, states, gamma, gamma_dot, rows, args));
+    };
+    for (p, s) in run.points.iter_mut().zip(states.iter()) {
+        *p = fleet.point(s);
+    }
+    run.layer.update(&run.points)?;
+    if run.recorded != Some(k) {
+        run.current = run.layer.separation();
+        run.summary.record(k as u64, &run.current);
+        run.recorded = Some(k);
+    }
+    if !run.filter {
+        return Ok(for_each_agent(fleet, states, gamma, gamma_dot, rows, args));
+    }
+    let guard = Guard {
+        layer: &run.layer,
+        guidance: run.guidance,
+    };
+    let (ok, active) = for_each_agent_safe(
+        fleet,
+        states,
+        gamma,
+        gamma_dot,
+        rows,
+        &mut run.corrections,
+        &guard,
+        args,
+    );
+    if args.integrate && active > 0 {
+        run.active_agent_steps += active;
+        run.active_steps += 1;
+        run.last_active = Some(k as u64);
+    }
+    Ok(ok)
+}
+
+/// The safety layer of a run with `[safety]`, and what it measured.
+#[derive(Debug, Clone)]
+struct SafetyRun {
+    layer: SafetyLayer,
+    guidance: OffsetGuidance,
+    /// `mode = "filter"`: the commands go through the layer (else measured only).
+    filter: bool,
+    d_safe: f64,
+    /// Every agent's controlled point at `t_k`.
+    points: Vec<Vector3<f64>>,
+    /// Quadrotors: each agent's reference offset and its rate (zero for unicycles).
+    corrections: Vec<Avoidance>,
+    summary: SafetySummary,
+    /// The last step whose separation is in `summary`.
+    recorded: Option<usize>,
+    /// The separation at that step.
+    current: StepMetrics,
+    active_agent_steps: u64,
+    active_steps: u64,
+    last_active: Option<u64>,
+}
+
+impl SafetyRun {
+    /// The layer for `safety` over `n` agents flying at about `speed`.
+    fn new(safety: &Safety, n: usize, speed: f64) -> Result<Self, SimError> {
+        let mut params = SafetyParams::new(safety.d_safe, safety.alpha, design_speed(speed))?;
+        params.swerve = safety.swerve;
+        params.ground = safety.ground_altitude.map(|min_altitude| GroundBarrier {
+            min_altitude,
+            alpha: safety.alpha,
+        });
+        Ok(Self {
+            layer: SafetyLayer::new(params)?,
+            guidance: OffsetGuidance::new(safety.lambda, safety.return_rate, return_speed(speed))?,
+            filter: safety.mode == SafetyMode::Filter,
+            d_safe: safety.d_safe,
+            points: vec![Vector3::zeros(); n],
+            corrections: vec![Avoidance::default(); n],
+            summary: SafetySummary::default(),
+            recorded: None,
+            current: StepMetrics {
+                min_distance: f64::INFINITY,
+                closest: None,
+                violations: 0,
+            },
+            active_agent_steps: 0,
+            active_steps: 0,
+            last_active: None,
+        })
+    }
+}
+
+/// The speed the safety layer's grid is sized for: twice the formation
+/// speed, at least 1 m/s. Only a cost trade-off: an agent faster than this
+/// searches a wider neighbourhood, so no active constraint is ever missed.
+fn design_speed(speed: f64) -> f64 {
+    2.0 * speed.abs().max(0.5)
+}
+
+/// The quadrotors' largest speed back to the path after a conflict: the
+/// formation speed, at least ½ m/s.
+fn return_speed(speed: f64) -> f64 {
+    speed.abs().max(0.5)
+}
+
+/// What a run with a `[safety]` table reports (SCENARIOS.md extension).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyReport {
+    /// The safe distance `d_safe` (m).
+    pub d_safe: f64,
+    /// Whether the layer filtered the commands (`mode = "filter"`) or only measured.
+    pub filtered: bool,
+    /// The smallest distance between two agents' controlled points over the
+    /// steps `0..=N` (m; infinite for a lone agent).
+    pub min_distance: f64,
+    /// The step at which it occurred and the pair (0-based), if any.
+    pub min_at: Option<(u64, usize, usize)>,
+    /// Pair-steps closer than `d_safe` (a pair too close for ten steps counts ten).
+    pub violations: u64,
+    /// Steps with at least one pair closer than `d_safe`.
+    pub violating_steps: u64,
+    /// Steps at which the filter changed at least one command.
+    pub active_steps: u64,
+    /// Agent-steps whose command the filter changed.
+    pub active_agent_steps: u64,
+    /// The last step at which the filter changed a command (after it the
+    /// path-following laws run alone, until the next conflict).
+    pub last_active_step: Option<u64>,
 }
 
 /// What a run with a `[network]` table reports (SCENARIOS.md "Networks").
@@ -473,6 +967,7 @@ pub struct Simulation {
     consensus: Option<SpeedConsensus>,
     network: Option<Exchange>,
     vehicles: Vehicles,
+    safety: Option<SafetyRun>,
     k: usize,
     gamma: Vec<f64>,
     gamma_dot: Vec<f64>,
@@ -489,12 +984,6 @@ impl Simulation {
     /// [`SimError::Invalid`] if the scenario does not pass [`Scenario::check`].
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         scenario.check()?;
-        if scenario.safety.is_some() {
-            return Err(SimError::Invalid {
-                key: "safety".into(),
-                reason: crate::Invalid::SafetyNotInLoop,
-            });
-        }
         let n = scenario.agents();
         let consensus = match &scenario.formation {
             Some(formation) => {
@@ -622,6 +1111,10 @@ impl Simulation {
                 })))
             }
         };
+        let safety = match &scenario.safety {
+            Some(safety) => Some(SafetyRun::new(safety, n, scenario.speed)?),
+            None => None,
+        };
         // MATH.md §6: γ(0) from the scenario, γ̇(0) = 0 (tracking: γ̇ ≡ speed).
         let gamma_dot0 = if scenario.timing == Timing::Tracking {
             scenario.speed
@@ -638,6 +1131,7 @@ impl Simulation {
             consensus,
             network,
             vehicles,
+            safety,
             k: 0,
             gamma: gamma0,
             gamma_dot: vec![gamma_dot0; n],
@@ -744,6 +1238,23 @@ impl Simulation {
         }
     }
 
+    /// The separation over the steps evaluated so far and the filter's
+    /// activity, for a scenario with a `[safety]` table (`None` without one).
+    pub fn safety_report(&self) -> Option<SafetyReport> {
+        let run = self.safety.as_ref()?;
+        Some(SafetyReport {
+            d_safe: run.d_safe,
+            filtered: run.filter,
+            min_distance: run.summary.min_distance,
+            min_at: run.summary.min_at,
+            violations: run.summary.violations,
+            violating_steps: run.summary.violating_steps,
+            active_steps: run.active_steps,
+            active_agent_steps: run.active_agent_steps,
+            last_active_step: run.last_active,
+        })
+    }
+
     /// The vehicle kind.
     pub fn vehicle(&self) -> VehicleKind {
         match self.vehicles {
@@ -803,6 +1314,7 @@ impl Simulation {
                 step: s.step,
                 time: s.time,
                 rows: s.rows.to_vec(),
+                min_distance: s.min_distance,
             });
             Ok(())
         })?;
@@ -816,6 +1328,7 @@ impl Simulation {
             is_final: step == self.steps,
             vehicle: self.vehicle(),
             rows: &self.rows,
+            min_distance: self.safety.as_ref().map(|run| run.current.min_distance),
         }
     }
 
@@ -934,6 +1447,15 @@ impl Simulation {
             .pool
             .as_ref()
             .filter(|_| self.gamma.len() >= 2 * PARALLEL_GRAIN);
+        let args = StepArgs {
+            v_d: &self.v_d,
+            v_d_dot: &self.v_d_dot,
+            dt,
+            timing: self.timing,
+            log,
+            integrate,
+            pool,
+        };
         Ok(match &mut self.vehicles {
             Vehicles::Integrator { x, u } => {
                 // u at t_k from everyone's x at t_k, then x ← x + dt u (MATH.md §6).
@@ -981,48 +1503,36 @@ impl Simulation {
                 }
                 x.iter().all(|v| v.is_finite())
             }
-            Vehicles::Unicycle { states, fleet } => for_each_agent(
+            Vehicles::Unicycle { states, fleet } => fleet_pass(
                 fleet,
                 states,
                 &mut self.gamma,
                 &mut self.gamma_dot,
                 &mut self.rows,
-                &self.v_d,
-                &self.v_d_dot,
-                dt,
-                self.timing,
-                log,
-                integrate,
-                pool,
-            ),
-            Vehicles::Quadrotor { states, fleet } => for_each_agent(
+                self.safety.as_mut(),
+                self.k,
+                &args,
+            )?,
+            Vehicles::Quadrotor { states, fleet } => fleet_pass(
                 &**fleet,
                 states,
                 &mut self.gamma,
                 &mut self.gamma_dot,
                 &mut self.rows,
-                &self.v_d,
-                &self.v_d_dot,
-                dt,
-                self.timing,
-                log,
-                integrate,
-                pool,
-            ),
-            Vehicles::RigidQuadrotor { states, fleet } => for_each_agent(
+                self.safety.as_mut(),
+                self.k,
+                &args,
+            )?,
+            Vehicles::RigidQuadrotor { states, fleet } => fleet_pass(
                 &**fleet,
                 states,
                 &mut self.gamma,
                 &mut self.gamma_dot,
                 &mut self.rows,
-                &self.v_d,
-                &self.v_d_dot,
-                dt,
-                self.timing,
-                log,
-                integrate,
-                pool,
-            ),
+                self.safety.as_mut(),
+                self.k,
+                &args,
+            )?,
         })
     }
 
@@ -1122,6 +1632,11 @@ impl Simulation {
                     }
                 }
             }
+        }
+        if let Some(run) = &self.safety
+            && let Some(i) = run.corrections.iter().position(|c| !c.is_finite())
+        {
+            return fail(i, "safety correction");
         }
         Ok(())
     }

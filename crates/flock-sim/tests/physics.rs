@@ -64,24 +64,3 @@ fn full_physics_flies_and_respects_the_ground() {
     // Drag is unmodelled by the law: γ̇ settles below v_d (0.93 at 60 s).
     assert!((last.gamma_dot - 1.0).abs() < 0.1, "{last:?}");
 }
-
-/// `[safety]` is parsed and validated, but until the layer runs in the loop
-/// the simulator refuses it rather than fly without collision avoidance.
-#[test]
-fn safety_is_refused_until_it_runs_in_the_loop() {
-    let builtin = BUILTINS.iter().find(|b| b.name == "quad_pf").unwrap();
-    let text = format!("{}\n[safety]\nd_safe = 1.0\n", builtin.toml);
-    let scenario = Scenario::from_toml(&text, "quad_pf.toml").unwrap();
-    assert!(scenario.safety.is_some());
-    let e = Simulation::new(&scenario).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            flock_sim::SimError::Invalid {
-                reason: flock_sim::Invalid::SafetyNotInLoop,
-                ..
-            }
-        ),
-        "{e}"
-    );
-}

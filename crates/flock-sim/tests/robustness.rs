@@ -1104,7 +1104,7 @@ proptest! {
         let result = Simulation::new(&scenario)
             .map_err(|e| TestCaseError::fail(format!("{e}\n{src}")))?
             .run(&mut |sample: &Sample<'_>| {
-                samples.push(OwnedSample { step: sample.step, time: sample.time, rows: sample.rows.to_vec() });
+                samples.push(OwnedSample { step: sample.step, time: sample.time, rows: sample.rows.to_vec(), min_distance: sample.min_distance });
                 Ok(())
             });
         match result {

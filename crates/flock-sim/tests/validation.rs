@@ -3017,8 +3017,9 @@ fn safety_table_is_parsed_with_defaults() {
     let safety = s.safety.unwrap();
     assert_eq!(
         (safety.d_safe, safety.alpha, safety.lambda, safety.swerve),
-        (1.0, 1.0, 10.0, 0.5)
+        (1.0, 0.5, 10.0, 0.5)
     );
+    assert_eq!(safety.mode, flock_sim::SafetyMode::Filter);
     assert_eq!(safety.ground_altitude, None);
     let s = parse(&with_table(
         QUAD,
@@ -3042,8 +3043,14 @@ fn safety_bad_values() {
         "[safety]",
         &["required"],
     );
-    let cases: [(&str, &str, &str, &[&str]); 5] = [
+    let cases: [(&str, &str, &str, &[&str]); 6] = [
         ("d_safe = 0.0", "safety.d_safe", "0.0", &["positive"]),
+        (
+            "d_safe = 1.0\nreturn_rate = 0.0",
+            "safety.return_rate",
+            "0.0",
+            &["positive"],
+        ),
         (
             "d_safe = 1.0\nalpha = -1.0",
             "safety.alpha",
@@ -3096,4 +3103,25 @@ fn safety_bad_values() {
     let src = with_table(INT, "[safety]\nd_safe = 1.0");
     let e = fail(&src);
     assert_eq!(e.key(), Some("safety"), "{e}");
+}
+
+#[test]
+fn safety_mode() {
+    let s = parse(&with_table(
+        QUAD,
+        "[safety]\nd_safe = 1.0\nmode = \"monitor\"",
+    ))
+    .unwrap();
+    assert_eq!(s.safety.unwrap().mode, flock_sim::SafetyMode::Monitor);
+    let src = with_table(QUAD, "[safety]\nd_safe = 1.0\nmode = \"off\"");
+    let e = fail(&src);
+    assert_parse(&e);
+    assert_at(
+        &e,
+        &src,
+        "safety.mode",
+        line_of(&src, "mode ="),
+        "\"off\"",
+        &["unknown value \"off\"", "`filter`", "`monitor`"],
+    );
 }
