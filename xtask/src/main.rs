@@ -4,6 +4,7 @@
 mod bench;
 mod compare;
 mod reproduce;
+mod safety;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -1,13 +1,15 @@
 //! `cargo xtask reproduce`: runs the built-in scenarios and writes
 //! `docs/reproduction/` (results, figures and the report of the thesis
-//! simulations) and `docs/reproduction/networks/` (the thesis flock over
-//! imperfect networks, with its own report).
+//! simulations), `docs/reproduction/networks/` (the thesis flock over
+//! imperfect networks, with its own report) and `docs/reproduction/safety/`
+//! (collision avoidance and the physics beyond the thesis, report in
+//! [`crate::safety`]).
 
 use flock_sim::figures::{FigureData, spread_figure, write_figures};
 use flock_sim::{
     AgentRow, CONSENSUS_SPREAD, DelayMode, Fleet, NETWORK_SCENARIOS, Network, Observer, Receive,
-    SETTLE_TOLERANCE, Sample, Scenario, SimError, Summary, SummaryBuilder, Tee, TrajectoryWriter,
-    write_summary,
+    SAFETY_SCENARIOS, SETTLE_TOLERANCE, Sample, Scenario, SimError, Summary, SummaryBuilder, Tee,
+    TrajectoryWriter, write_summary,
 };
 use std::fmt::Write as _;
 use std::path::Path;
@@ -58,12 +60,27 @@ impl ErrorHistory {
 }
 
 /// What one scenario run gives the report.
-struct Outcome {
-    scenario: Scenario,
-    summary: Summary,
-    reach: Vec<Option<f64>>,
-    final_rows: Vec<AgentRow>,
-    figures: FigureData,
+pub(crate) struct Outcome {
+    pub(crate) scenario: Scenario,
+    pub(crate) summary: Summary,
+    pub(crate) reach: Vec<Option<f64>>,
+    pub(crate) final_rows: Vec<AgentRow>,
+    pub(crate) figures: FigureData,
+    /// With `[safety]`: the logged `(t, min_dist)`.
+    pub(crate) separation: Vec<(f64, f64)>,
+}
+
+/// The logged separation of a run with `[safety]`.
+#[derive(Default)]
+struct Separation(Vec<(f64, f64)>);
+
+impl Observer for Separation {
+    fn observe(&mut self, sample: &Sample<'_>) -> Result<(), SimError> {
+        if let Some(d) = sample.min_distance {
+            self.0.push((sample.time, d));
+        }
+        Ok(())
+    }
 }
 
 /// Keeps the rows of the final sample.
@@ -79,7 +96,7 @@ impl Observer for FinalRows {
     }
 }
 
-fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
+pub(crate) fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
     let scenario = flock_sim::load_builtin(name).map_err(|e| e.to_string())?;
     let dir = out.join(&scenario.name);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -89,6 +106,7 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
     let mut figures = FigureData::new();
     let mut history = ErrorHistory::default();
     let mut last = FinalRows::default();
+    let mut separation = Separation::default();
     let mut sim = flock_sim::Simulation::new(&scenario).map_err(|e| e.to_string())?;
     sim.run(&mut Tee(vec![
         &mut summary,
@@ -96,11 +114,15 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
         &mut figures,
         &mut history,
         &mut last,
+        &mut separation,
     ]))
     .map_err(|e| format!("{name}: {e}"))?;
     trajectory.flush().map_err(|e| e.to_string())?;
     if let Some(report) = sim.network_report() {
         summary.network(&report);
+    }
+    if let Some(report) = sim.safety_report() {
+        summary.safety(&report);
     }
     // No measurements: the committed files must not change from run to run.
     let summary = summary.finish();
@@ -112,6 +134,7 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
         scenario,
         summary,
         figures,
+        separation: separation.0,
     })
 }
 
@@ -120,15 +143,20 @@ fn run_one(name: &str, out: &Path) -> Result<Outcome, String> {
 pub(crate) fn reproduce(out: &Path) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let networks = out.join("networks");
+    let safety = out.join("safety");
     let mut outcomes = Vec::new();
     let mut network_outcomes = Vec::new();
+    let mut safety_outcomes = Vec::new();
     for b in flock_sim::BUILTINS {
         if NETWORK_SCENARIOS.contains(&b.name) {
             network_outcomes.push(run_one(b.name, &networks)?);
+        } else if SAFETY_SCENARIOS.contains(&b.name) {
+            safety_outcomes.push(run_one(b.name, &safety)?);
         } else {
             outcomes.push(run_one(b.name, out)?);
         }
     }
+    crate::safety::write_report(&outcomes, &safety_outcomes, &safety)?;
     let report = report(&outcomes)?;
     let path = out.join("README.md");
     std::fs::write(&path, report).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -217,7 +245,7 @@ fn describe(network: &Network, dt: f64) -> String {
     }
 }
 
-fn min_max(values: &[f64]) -> (f64, f64) {
+pub(crate) fn min_max(values: &[f64]) -> (f64, f64) {
     values
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
@@ -225,7 +253,7 @@ fn min_max(values: &[f64]) -> (f64, f64) {
         })
 }
 
-fn mean(values: &[f64]) -> f64 {
+pub(crate) fn mean(values: &[f64]) -> f64 {
     values.iter().sum::<f64>() / values.len().max(1) as f64
 }
 
@@ -465,7 +493,7 @@ fn network_report(outcomes: &[Outcome], networks: &[Outcome]) -> Result<String, 
     Ok(r)
 }
 
-fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Result<&'a Outcome, String> {
+pub(crate) fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Result<&'a Outcome, String> {
     outcomes
         .iter()
         .find(|o| o.scenario.name == name)
@@ -474,7 +502,7 @@ fn find<'a>(outcomes: &'a [Outcome], name: &str) -> Result<&'a Outcome, String> 
 
 /// The analytic final position error: `|ε|` for unicycles, `|δ|/(k_e + 1/k_Φ)`
 /// for quadrotors (MATH.md §3, §4).
-fn analytic_error(scenario: &Scenario) -> Option<f64> {
+pub(crate) fn analytic_error(scenario: &Scenario) -> Option<f64> {
     match &scenario.fleet {
         Fleet::Unicycle { gains, .. } => Some(gains.epsilon[0].hypot(gains.epsilon[1])),
         Fleet::Quadrotor { gains, .. } => Some(gains.delta.norm() / (gains.ke + 1.0 / gains.kphi)),
@@ -482,11 +510,11 @@ fn analytic_error(scenario: &Scenario) -> Option<f64> {
     }
 }
 
-fn opt(t: Option<f64>) -> String {
+pub(crate) fn opt(t: Option<f64>) -> String {
     t.map_or_else(|| "never".to_owned(), |t| format!("{t:.1} s"))
 }
 
-fn yes(b: bool) -> &'static str {
+pub(crate) fn yes(b: bool) -> &'static str {
     if b { "**holds**" } else { "**does not hold**" }
 }
 

@@ -263,3 +263,36 @@ fn result_files_carry_the_separation() {
     assert!(summary.min_distance_agents.is_some());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The crossing is not safe by luck of its exact symmetry: with every start
+/// moved by up to 5 cm (a fixed pseudo-random pattern) the defaults still
+/// keep d_safe and bring every drone back to its path.
+#[test]
+fn crossing_is_safe_for_perturbed_starts() {
+    let base = load_builtin("safety_crossing_on").unwrap();
+    let flock_sim::Fleet::Quadrotor { agents, .. } = &base.fleet else {
+        panic!("the crossing is flown by quadrotors");
+    };
+    let agents = agents.clone();
+    for trial in 1..=6u32 {
+        let mut scenario = base.clone();
+        if let flock_sim::Fleet::Quadrotor { agents: moved, .. } = &mut scenario.fleet {
+            for (k, (a, orig)) in moved.iter_mut().zip(&agents).enumerate() {
+                let phase = f64::from(trial) * 7.3 + k as f64 * 1.9;
+                a.start.position.x = orig.start.position.x + 0.05 * phase.sin();
+                a.start.position.y = orig.start.position.y + 0.05 * (1.7 * phase).cos();
+            }
+        }
+        let (samples, report) = run(&scenario);
+        let report = report.unwrap();
+        eprintln!("trial {trial}: {report:?}");
+        assert!(
+            report.min_distance >= report.d_safe,
+            "trial {trial}: {report:?}"
+        );
+        for row in &samples.last().unwrap().rows {
+            assert!(row.pos_err < 0.1, "trial {trial}: {row:?}");
+            assert!((row.gamma_dot - 1.0).abs() < 1e-3, "trial {trial}: {row:?}");
+        }
+    }
+}
