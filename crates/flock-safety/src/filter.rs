@@ -289,6 +289,10 @@ struct Constraints {
     items: [Raw; MAX_CONSTRAINTS],
     len: usize,
     dropped: usize,
+    /// Once full: each item's normalised `c` and the index of the smallest,
+    /// so that a replacement costs one square root and one scan.
+    scores: [f64; MAX_CONSTRAINTS],
+    worst: Option<usize>,
 }
 
 impl Constraints {
@@ -300,7 +304,21 @@ impl Constraints {
             }; MAX_CONSTRAINTS],
             len: 0,
             dropped: 0,
+            scores: [f64::NEG_INFINITY; MAX_CONSTRAINTS],
+            worst: None,
         }
+    }
+
+    /// The index of the smallest score (the first of equals).
+    fn argmin(scores: &[f64; MAX_CONSTRAINTS]) -> usize {
+        let (mut worst, mut worst_c) = (0, f64::INFINITY);
+        for (k, &c) in scores.iter().enumerate() {
+            if c < worst_c {
+                worst = k;
+                worst_c = c;
+            }
+        }
+        worst
     }
 
     /// Adds `aᵀΔ ≥ c`; when full, replaces the least critical (smallest
@@ -313,16 +331,22 @@ impl Constraints {
             return;
         }
         self.dropped += 1;
-        let (mut worst, mut worst_c) = (0, f64::INFINITY);
-        for (k, item) in self.items.iter().enumerate() {
-            let c = item.c / item.a.norm();
-            if c < worst_c {
-                worst = k;
-                worst_c = c;
+        let worst = match self.worst {
+            Some(w) => w,
+            None => {
+                for (score, item) in self.scores.iter_mut().zip(&self.items) {
+                    *score = item.c / item.a.norm();
+                }
+                Self::argmin(&self.scores)
             }
-        }
-        if h.c / h.a.norm() > worst_c {
+        };
+        let score = h.c / h.a.norm();
+        if score > self.scores[worst] {
             self.items[worst] = h;
+            self.scores[worst] = score;
+            self.worst = Some(Self::argmin(&self.scores));
+        } else {
+            self.worst = Some(worst);
         }
     }
 
@@ -405,6 +429,7 @@ impl SafetyFilter {
             nominal,
             set: Constraints::new(),
             coincident: 0,
+            inside: false,
         }
     }
 }
@@ -417,18 +442,22 @@ pub(crate) struct Builder<'a> {
     nominal: Vector3<f64>,
     set: Constraints,
     coincident: usize,
+    /// Whether some barrier is already negative or a neighbour is an
+    /// obstacle (then stopping may not be feasible and no constraint may be
+    /// pruned).
+    inside: bool,
 }
 
 impl Builder<'_> {
-    /// Adds neighbour `nb`'s pairwise constraint.
+    /// Neighbour `nb`'s constraint `aᵀΔ ≥ c` (`a = 2 dp`) and its barrier `h`,
+    /// or `None` for a neighbour at the agent's position or not finite.
     #[inline]
-    pub(crate) fn add(&mut self, nb: &Neighbour) {
+    fn pair(&self, nb: &Neighbour) -> Option<(Raw, f64)> {
         let params = self.params;
         let dp = self.position - nb.position;
         let dist2 = dp.norm_squared();
         if dist2 == 0.0 || !dist2.is_finite() {
-            self.coincident += usize::from(dist2 == 0.0);
-            return;
+            return None;
         }
         let h = dist2 - params.d_safe * params.d_safe;
         // a = 2 dp; cooperative: c = −s α h − aᵀû_i (reciprocal, velocity-free);
@@ -438,7 +467,19 @@ impl Builder<'_> {
         } else {
             -params.alpha * h - 2.0 * dp.dot(&(self.nominal - nb.velocity))
         };
-        self.set.push(Raw { a: dp * 2.0, c });
+        Some((Raw { a: dp * 2.0, c }, h))
+    }
+
+    /// Adds neighbour `nb`'s pairwise constraint.
+    #[inline]
+    pub(crate) fn add(&mut self, nb: &Neighbour) {
+        let Some((raw, h)) = self.pair(nb) else {
+            self.coincident += usize::from((self.position - nb.position).norm_squared() == 0.0);
+            return;
+        };
+        // A moving obstacle may make stopping unsafe too: no pruning then.
+        self.inside |= h < 0.0 || !nb.cooperative;
+        self.set.push(raw);
     }
 
     /// Adds the ground barrier (if any) and solves.
@@ -448,6 +489,7 @@ impl Builder<'_> {
         if let Some(ground) = params.ground {
             // h_g = −z − z_min; constraint −u_z ≥ −α_g h_g, i.e. −Δ_z ≥ −α_g h_g + û_z.
             let h = -self.position.z - ground.min_altitude;
+            self.inside |= h < 0.0;
             self.set.push(Raw {
                 a: -Vector3::z(),
                 c: -ground.alpha * h + nominal.z,
@@ -491,7 +533,25 @@ impl Builder<'_> {
         for h in &mut shifted[..constraints.len()] {
             h.c -= h.a.dot(&bias);
         }
-        let constraints = &shifted[..constraints.len()];
+        let mut len = constraints.len();
+        if !self.inside {
+            // Stopping (Δ = −û, i.e. y = −û − b) is feasible when every
+            // barrier is non-negative, so the optimum has |y| ≤ ρ = |û + b|,
+            // and a constraint with c < −ρ holds for every such y: it cannot
+            // be active and is left out (exactly the same solution, fewer
+            // constraints for the solver).
+            let rho = (nominal + bias).norm();
+            let limit = -rho * (1.0 + 1e-9) - params.tolerance;
+            let mut kept = 0;
+            for k in 0..len {
+                if shifted[k].c >= limit {
+                    shifted[kept] = shifted[k];
+                    kept += 1;
+                }
+            }
+            len = kept;
+        }
+        let constraints = &shifted[..len];
         let still_violated = constraints.iter().filter(|h| h.c > 0.0).count();
         if still_violated == 0 {
             return result(bias, FilterStatus::ClosedForm);

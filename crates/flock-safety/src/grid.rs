@@ -138,6 +138,26 @@ impl NeighbourGrid {
         Ok(())
     }
 
+    /// [`NeighbourGrid::rebuild`] with a new interaction radius (m, positive,
+    /// finite) in one pass: [`NeighbourGrid::set_radius`] without bucketing
+    /// the old positions first.
+    ///
+    /// # Errors
+    /// [`SafetyError::NotPositive`], [`SafetyError::TooManyAgents`].
+    pub fn rebuild_with_radius(
+        &mut self,
+        positions: &[Vector3<f64>],
+        radius: f64,
+    ) -> Result<(), SafetyError> {
+        check_radius(radius)?;
+        if positions.len() >= u32::MAX as usize {
+            return Err(SafetyError::TooManyAgents(positions.len()));
+        }
+        self.radius = radius;
+        self.inv_cell = 1.0 / (radius * CELL_MARGIN);
+        self.rebuild(positions)
+    }
+
     /// Changes the interaction radius (m, positive, finite) and re-buckets
     /// the agents of the last rebuild with the new cell side, in O(n); the
     /// buffers keep their capacity (no allocation once they have grown to
@@ -337,18 +357,6 @@ impl NeighbourGrid {
     #[inline]
     pub(crate) fn finite_len(&self) -> usize {
         self.entries.len()
-    }
-
-    /// `Σ_b n_b²` over the buckets' occupancies `n_b`: proportional to the
-    /// distance tests of [`NeighbourGrid::for_each_pair`] (O(buckets)).
-    pub(crate) fn pair_load(&self) -> usize {
-        self.starts
-            .windows(2)
-            .map(|w| {
-                let n = (w[1] - w[0]) as usize;
-                n * n
-            })
-            .fold(0, usize::saturating_add)
     }
 
     /// The capacities of the buffers (for tests of allocation).

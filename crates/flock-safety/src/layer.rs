@@ -27,16 +27,13 @@ pub struct SafetyLayer {
     grid: NeighbourGrid,
     /// `V_R²` (m²/s²): above it an agent's own radius may exceed `R`.
     design_speed2: f64,
-    /// The grid of [`SafetyLayer::separation`]'s wider search; its radius
-    /// (never below `2R`) is kept between calls as the next starting guess.
+    /// The grid of [`SafetyLayer::separation`], its radius sized from the
+    /// last minimum distance.
     scratch: NeighbourGrid,
+    /// The minimum distance of the last [`SafetyLayer::separation`]
+    /// (infinite before the first).
+    last_min: f64,
 }
-
-/// [`SafetyLayer::separation`] halves a starting guess while the scratch
-/// grid's pair load `Σ n_b²` exceeds this many times the agents (a flock that
-/// has contracted since the guess was made); 27 cells of an `R/2`-separated
-/// set (see there) stay well below it.
-const LOAD_PER_AGENT: usize = 64;
 
 /// At most this many re-bucketings in one [`SafetyLayer::separation`] call: a
 /// radius doubling from `d_safe > 0` reaches `r² = ∞` (every finite pair
@@ -51,7 +48,7 @@ impl SafetyLayer {
     pub fn new(params: SafetyParams) -> Result<Self, SafetyError> {
         let filter = SafetyFilter::new(params)?;
         let grid = NeighbourGrid::new(params.radius)?;
-        let scratch = NeighbourGrid::new(2.0 * params.radius)?;
+        let scratch = NeighbourGrid::new(params.radius)?;
         // V_R solves radius_for(d, a, V_R) = R. Taken a hair low, so that
         // rounding cannot skip an agent whose own radius exceeds R; agents
         // at V_R then only pay for computing r_i (≤ R: the narrow scan).
@@ -63,6 +60,7 @@ impl SafetyLayer {
             grid,
             design_speed2: design_speed * design_speed,
             scratch,
+            last_min: f64::INFINITY,
         })
     }
 
@@ -107,7 +105,6 @@ impl SafetyLayer {
     #[must_use]
     pub fn filter_agent(&self, i: usize, nominal: Vector3<f64>) -> Filtered {
         let mut builder = self.filter.builder(self.grid.position(i), nominal);
-        let mut add = |_, position, _| builder.add(&Neighbour::new(position));
         let speed2 = nominal.norm_squared();
         let wide = if speed2 > self.design_speed2 {
             let params = self.filter.params();
@@ -117,6 +114,7 @@ impl SafetyLayer {
         } else {
             None
         };
+        let mut add = |_, position, _| builder.add(&Neighbour::new(position));
         match wide {
             Some(own) => self.grid.for_each_within(i, own, &mut add),
             None => self.grid.for_each_neighbour(i, &mut add),
@@ -162,60 +160,97 @@ impl SafetyLayer {
         StepMetrics::measure(&self.grid, self.filter.params().d_safe)
     }
 
-    /// The separation at the last update, exact: as
-    /// [`SafetyLayer::metrics`] (same violations), but `min_distance` and
-    /// `closest` are the flock's true minimum and closest pair whenever at
-    /// least two agents have finite positions, also when every pair is
-    /// farther apart than `R`. With fewer, `min_distance` is `f64::INFINITY`
-    /// and `closest` `None`. (Ties between equally close pairs go to the
-    /// first the grid meets.)
+    /// The separation at the last update, exact: the pairs closer than
+    /// `d_safe` (as [`SafetyLayer::metrics`]) and the flock's true minimum
+    /// distance and closest pair whenever at least two agents have finite
+    /// positions, also when every pair is farther apart than `R`. With fewer,
+    /// `min_distance` is `f64::INFINITY` and `closest` `None`. (Ties between
+    /// equally close pairs go to the first the grid meets.)
     ///
-    /// When the grid has a pair within `R`, that is the minimum (cost:
-    /// [`SafetyLayer::metrics`]). Otherwise a scratch grid owned by the layer
-    /// re-buckets the agents with a radius `r` starting from the last call's
-    /// (never below `2R`) and doubling until a pair is within `r`; the
-    /// smallest distance among those is the minimum. Each attempt is O(n):
-    /// when `r` follows a failed `r/2` every pair is more than `r/2` apart, so
-    /// a cell holds a bounded number of agents, and a starting guess too
-    /// coarse for the flock (pair load above 64 per agent) is halved first.
-    /// So the cost is O(n) per attempt, one attempt when the separation
-    /// changes little between calls, and `1 + log₂(d_min / r_start)` attempts
-    /// after the flock has spread out. The scratch grid allocates on first
-    /// use and when the flock grows, not otherwise.
+    /// It does not scan the filter's grid (whose radius `R` is several
+    /// `d_safe`: many pairs per agent) but a scratch grid owned by the layer,
+    /// with a radius `r ≥ d_safe` sized from the last call's minimum `d`:
+    /// kept while `1.1 d ≤ r ≤ 4 max(d, d_safe)`, else reset to
+    /// `max(2d, d_safe)`, and doubled until a pair is within `r`. Every pair
+    /// closer than `d_safe ≤ r` is seen, and the closest pair within `r` is
+    /// the flock's. As the flock moves little between steps this is one
+    /// O(n) rebuild and a scan of the few pairs within about `2d` per call;
+    /// after a jump, `1 + log₂` of the change more rebuilds. The scratch grid
+    /// allocates on its first use and when the flock grows, not otherwise.
     pub fn separation(&mut self) -> StepMetrics {
-        let metrics = self.metrics();
-        let finite = self.grid.finite_len();
-        if metrics.closest.is_some() || finite < 2 {
-            return metrics;
+        let d_safe = self.filter.params().d_safe;
+        let fallback = self.grid.radius();
+        exact_separation(
+            &mut self.scratch,
+            &mut self.last_min,
+            self.grid.positions(),
+            d_safe,
+            fallback,
+        )
+    }
+
+    /// [`SafetyLayer::separation`] of `positions` without touching the
+    /// filter's grid (for a run that only measures: one O(n) rebuild of the
+    /// scratch grid, no scan of the filter's neighbourhoods).
+    ///
+    /// # Errors
+    /// [`SafetyError::TooManyAgents`].
+    pub fn measure(&mut self, positions: &[Vector3<f64>]) -> Result<StepMetrics, SafetyError> {
+        if positions.len() >= u32::MAX as usize {
+            return Err(SafetyError::TooManyAgents(positions.len()));
         }
         let d_safe = self.filter.params().d_safe;
-        let floor = 2.0 * self.grid.radius();
-        let scratch = &mut self.scratch;
-        if scratch.rebuild(self.grid.positions()).is_err() {
-            // Cannot happen: the main grid holds the same agents.
-            return metrics;
-        }
-        let budget = LOAD_PER_AGENT.saturating_mul(finite);
-        for _ in 0..MAX_ATTEMPTS {
-            let half = 0.5 * scratch.radius();
-            if half < floor || scratch.pair_load() <= budget || scratch.set_radius(half).is_err() {
-                break;
-            }
-        }
-        for _ in 0..MAX_ATTEMPTS {
-            let wide = StepMetrics::measure(scratch, d_safe);
-            if wide.closest.is_some() {
-                return StepMetrics {
-                    violations: metrics.violations,
-                    ..wide
-                };
-            }
-            if scratch.set_radius(2.0 * scratch.radius()).is_err() {
-                break;
-            }
-        }
-        metrics
+        let fallback = self.grid.radius();
+        Ok(exact_separation(
+            &mut self.scratch,
+            &mut self.last_min,
+            positions,
+            d_safe,
+            fallback,
+        ))
     }
+}
+
+/// The exact separation of `positions` through `scratch` (see
+/// [`SafetyLayer::separation`]); `last_min` is the previous call's minimum,
+/// `fallback` the first radius when there is none.
+fn exact_separation(
+    scratch: &mut NeighbourGrid,
+    last_min: &mut f64,
+    positions: &[Vector3<f64>],
+    d_safe: f64,
+    fallback: f64,
+) -> StepMetrics {
+    let none = StepMetrics {
+        min_distance: f64::INFINITY,
+        closest: None,
+        violations: 0,
+    };
+    let last = *last_min;
+    let mut r = scratch.radius();
+    let keep = r >= d_safe && r >= 1.1 * last && r <= 4.0 * last.max(d_safe);
+    if !keep {
+        r = (2.0 * last).max(d_safe);
+        if !r.is_finite() {
+            r = fallback.max(d_safe);
+        }
+    }
+    // Cannot fail: fewer than u32::MAX agents (checked by the callers) and r
+    // positive and finite.
+    if scratch.rebuild_with_radius(positions, r).is_err() || scratch.finite_len() < 2 {
+        return none;
+    }
+    for _ in 0..MAX_ATTEMPTS {
+        let m = StepMetrics::measure(scratch, d_safe);
+        if m.closest.is_some() {
+            *last_min = m.min_distance;
+            return m;
+        }
+        if scratch.set_radius(2.0 * scratch.radius()).is_err() {
+            break;
+        }
+    }
+    none
 }
 
 #[cfg(test)]
@@ -391,21 +426,28 @@ mod tests {
         assert_eq!(layer.metrics().closest, None);
         let m = check_separation(&mut layer, &spread);
         assert!(m.min_distance > 3.0 && m.min_distance.is_finite(), "{m:?}");
+        // The scratch radius is sized from the minimum found.
         let guess = layer.scratch.radius();
-        assert!(guess >= m.min_distance && guess >= 6.0, "{guess}");
+        assert!(
+            guess >= m.min_distance && guess <= 4.0 * m.min_distance,
+            "{guess}"
+        );
         let capacities = layer.scratch.capacities();
         // Again, slightly moved: the kept guess finds it at once, no allocation.
         let moved: Vec<_> = spread.iter().map(|p| p * 1.01).collect();
         check_separation(&mut layer, &moved);
         assert_eq!(layer.scratch.capacities(), capacities);
         assert!(layer.scratch.radius() <= 2.0 * guess);
-        // A contracted flock (a 4 m lattice: every pair beyond R still) with a
-        // guess far too coarse: halved first, the same exact answer.
+        // A contracted flock (a 4 m lattice: every pair beyond R still): the
+        // radius sized for the spread-out flock is too coarse for it, so this
+        // call scans many pairs once (still exact), and the next call resizes
+        // the grid to the new minimum.
         let lattice: Vec<_> = (0..1000)
             .map(|k| Vector3::new((k % 10) as f64, ((k / 10) % 10) as f64, (k / 100) as f64) * 4.0)
             .collect();
         let m = check_separation(&mut layer, &lattice);
         assert_eq!(m.min_distance, 4.0);
+        check_separation(&mut layer, &lattice);
         assert!(layer.scratch.radius() <= 16.0, "{}", layer.scratch.radius());
         assert_eq!(layer.scratch.capacities(), capacities);
         // On one line, 1 km apart, and one pair 700 m apart.
@@ -459,6 +501,32 @@ mod tests {
         assert_eq!((m.min_distance, m.closest), (7.0, Some((0, 1))));
     }
 
+    #[test]
+    fn measure_equals_separation_without_the_filter_grid() {
+        let params = SafetyParams::new(1.0, 0.5, 2.0).unwrap();
+        let (mut a, mut b) = (
+            SafetyLayer::new(params).unwrap(),
+            SafetyLayer::new(params).unwrap(),
+        );
+        let mut next = lcg(11);
+        for scale in [0.5, 3.0, 40.0, 0.5] {
+            let cloud: Vec<_> = (0..300)
+                .map(|_| Vector3::new(next(), next(), next()) * (10.0 * scale))
+                .collect();
+            a.update(&cloud).unwrap();
+            let exact = a.separation();
+            let measured = b.measure(&cloud).unwrap();
+            assert_eq!(exact, measured);
+            let (min, _, violations) = brute_separation(&cloud, 1.0);
+            assert_eq!(measured.min_distance, min);
+            assert_eq!(measured.violations, violations);
+        }
+        // The filter's grid of `b` was never built.
+        assert!(b.grid().is_empty());
+        let lone = b.measure(&[Vector3::zeros()]).unwrap();
+        assert_eq!((lone.min_distance, lone.closest), (f64::INFINITY, None));
+    }
+
     proptest! {
         /// `separation` equals the brute force on random clouds, dense or
         /// spread out, with duplicates and non-finite entries, over a sequence
@@ -492,7 +560,8 @@ mod tests {
             for scale in scales {
                 let positions: Vec<_> = base.iter().map(|p| p * scale).collect();
                 check_separation(&mut layer, &positions);
-                prop_assert!(layer.scratch.radius() >= 2.0 * params.radius);
+                // Never below d_safe: every violation is seen.
+                prop_assert!(layer.scratch.radius() >= params.d_safe);
             }
         }
     }

@@ -110,9 +110,11 @@
 //! pairs closer than `d_safe` from the grid ([`SafetyLayer::metrics`]); the count is complete
 //! (`d_safe ≤ R`), but the distance is only seen within the grid's radius (`∞` beyond).
 //! [`SafetyLayer::separation`] gives the same count and the **exact** minimum distance and
-//! closest pair whenever two agents have finite positions: when no pair is within `R` it
-//! re-buckets the flock in a scratch grid with a radius doubled until a pair is found (O(n)
-//! per attempt, starting from the last call's radius; see there for the cost).
+//! closest pair whenever two agents have finite positions, from a scratch grid whose radius
+//! (at least `d_safe`) follows the last minimum and doubles until a pair is found: one O(n)
+//! rebuild and a scan of the few pairs within about twice the minimum per step, instead of
+//! every pair within `R`. [`SafetyLayer::measure`] does the same for positions given
+//! directly, without the filter's grid (a run that only measures).
 //! [`SafetySummary`] accumulates a run (minimum over the run, violating steps, violating
 //! pair-steps).
 //!
