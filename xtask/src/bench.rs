@@ -193,6 +193,42 @@ pub(crate) fn bench(root: &Path, skip_run: bool) -> Result<(), String> {
     }
     let _ = writeln!(w);
 
+    // ---- The opt-in layers.
+    let _ = writeln!(w, "## What `[physics]` and `[safety]` cost\n");
+    let _ = writeln!(
+        w,
+        "Per agent-step of the `step` flocks (circles 2 m apart, ring graph, converging onto their paths, one \
+         thread), without the tables (`step/…`) and with them (`beyond/…`): `physics` = drag, inertia with the PI \
+         rate loop, thrust lag and ground; `safety_monitor` = the separation measured every step (one grid rebuild \
+         and the exact minimum distance), commands untouched; `safety_idle` = the filter on with d_safe = 0.5 m and \
+         α = 5 /s, never active (grid rebuild, separation, one neighbour scan per agent); `safety_dense` = the \
+         defaults (d_safe = 1 m, α = ½ /s), under which neighbours 2 m apart may close at only 0.19 m/s, so most \
+         agents solve a QP with many constraints every step (the worst case, measured at 1,000 agents only).\n"
+    );
+    let _ = writeln!(
+        w,
+        "| vehicle | agents | without | variant | with | ratio |\n|---|---|---|---|---|---|"
+    );
+    for vehicle in ["unicycle", "quadrotor"] {
+        for n in ["1000", "100000"] {
+            let Some(base) = get(&format!("step/{vehicle}/{n}")) else {
+                continue;
+            };
+            for variant in ["physics", "safety_monitor", "safety_idle", "safety_dense"] {
+                if let Some(m) = get(&format!("beyond/{vehicle}_{variant}/{n}")) {
+                    let _ = writeln!(
+                        w,
+                        "| {vehicle} | {n} | {:.1} ns | `{variant}` | {:.1} ns | {:.2} × |",
+                        base.per_element(),
+                        m.per_element(),
+                        m.per_element() / base.per_element()
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(w);
+
     // ---- Everything.
     let _ = writeln!(w, "## All results\n");
     let _ = writeln!(

@@ -79,12 +79,14 @@ fn thesis_flight(c: &mut Criterion) {
     group.finish();
 }
 
-/// The flocks of `step` (circles 2 m apart, ring graph) with the opt-in
-/// tables: `physics` (quadrotors: drag, inertia with the PI rate loop, thrust
-/// lag, ground), `safety_monitor` (separation measured only), `safety_idle`
-/// (the filter on, d_safe = 1 m: no conflict, every filter call returns the
-/// nominal velocity) and `safety_crowded` (d_safe = 2.5 m: every agent starts
-/// closer than d_safe to its neighbours, every filter call is active).
+/// The flocks of `step` (circles 2 m apart, ring graph, converging onto
+/// their paths) with the opt-in tables: `physics` (quadrotors: drag, inertia
+/// with the PI rate loop, thrust lag, ground), `safety_monitor` (separation
+/// measured only, d_safe = 1 m), `safety_idle` (the filter on with
+/// d_safe = 0.5 m, α = 5 /s: no constraint is ever violated, every call
+/// returns the nominal velocity) and `safety_dense` (the defaults, d_safe =
+/// 1 m, α = ½ /s: neighbours 2 m apart may close at only 0.19 m/s, so most
+/// agents have active constraints every step: the worst case).
 fn beyond(c: &mut Criterion) {
     let mut group = c.benchmark_group("beyond");
     let physics = flock_sim::load_builtin("physics_flock").unwrap().physics;
@@ -108,9 +110,13 @@ fn beyond(c: &mut Criterion) {
                 ..Safety::new(1.0)
             };
             variants.push(("safety_monitor", base.clone().with_safety(monitor)));
-            variants.push(("safety_idle", base.clone().with_safety(Safety::new(1.0))));
+            let idle = Safety {
+                alpha: 5.0,
+                ..Safety::new(0.5)
+            };
+            variants.push(("safety_idle", base.clone().with_safety(idle)));
             if n <= 1_000 {
-                variants.push(("safety_crowded", base.clone().with_safety(Safety::new(2.5))));
+                variants.push(("safety_dense", base.clone().with_safety(Safety::new(1.0))));
             }
             group.throughput(Throughput::Elements(n as u64));
             if n >= 100_000 {

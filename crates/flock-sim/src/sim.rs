@@ -256,7 +256,9 @@ impl AgentLaw for UnicycleFleet {
 
     /// The law assigns the offset point's velocity directly, so the filtered
     /// velocity applies at once: nominal `û` = the offset point's velocity
-    /// under the unsaturated law, then `control_corrected` with `Δ*`.
+    /// under the saturated law output, safe velocity `u = û + Δ*`, then
+    /// `control_corrected` with the correction that moves the offset point
+    /// at `u` (before the saturation of the corrected input).
     #[inline]
     fn agent_safe(
         &self,
@@ -276,20 +278,22 @@ impl AgentLaw for UnicycleFleet {
         let mut out = self
             .controller
             .control(state, path, *gamma, *gamma_dot, speed);
-        let nominal = self.controller.offset_point_velocity(state, &out.input);
+        // The velocity the offset point will have: of the saturated input
+        // (bounded by the limits, so the filter's neighbourhood is too).
+        let saturated = self.limits.saturate(out.input);
+        let nominal = self.controller.offset_point_velocity(state, &saturated);
         let filtered = guard
             .layer
             .filter_agent(i, Vector3::new(nominal.x, nominal.y, 0.0));
         let active = filtered.is_active();
         if active {
-            out = self.controller.control_corrected(
-                state,
-                path,
-                *gamma,
-                *gamma_dot,
-                speed,
-                filtered.correction.xy(),
-            );
+            // control_corrected moves the offset point at (unsaturated
+            // velocity + Δ): choose Δ so that this is the safe velocity.
+            let unsaturated = self.controller.offset_point_velocity(state, &out.input);
+            let correction = nominal + filtered.correction.xy() - unsaturated;
+            out = self
+                .controller
+                .control_corrected(state, path, *gamma, *gamma_dot, speed, correction);
         }
         let ok = self.apply(
             path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
@@ -749,14 +753,20 @@ fn fleet_pass<F: AgentLaw>(
     for (p, s) in run.points.iter_mut().zip(states.iter()) {
         *p = fleet.point(s);
     }
+    if !run.filter {
+        // Monitor: the separation only, the plain pass.
+        if run.recorded != Some(k) {
+            run.current = run.layer.measure(&run.points)?;
+            run.summary.record(k as u64, &run.current);
+            run.recorded = Some(k);
+        }
+        return Ok(for_each_agent(fleet, states, gamma, gamma_dot, rows, args));
+    }
     run.layer.update(&run.points)?;
     if run.recorded != Some(k) {
         run.current = run.layer.separation();
         run.summary.record(k as u64, &run.current);
         run.recorded = Some(k);
-    }
-    if !run.filter {
-        return Ok(for_each_agent(fleet, states, gamma, gamma_dot, rows, args));
     }
     let guard = Guard {
         layer: &run.layer,
