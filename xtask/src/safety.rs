@@ -208,6 +208,23 @@ fn report(thesis: &[Outcome], runs: &[Outcome]) -> Result<String, String> {
          offset returns at 1 m/s at most). A higher-order barrier on the acceleration would remove the dependence on λ.\n"
     );
 
+    let _ = writeln!(w, "### A limitation: dense formations of drones\n");
+    let dense = dense_drones()?;
+    let _ = writeln!(
+        w,
+        "The reciprocal split needs no neighbour velocities, and pays for it: agent i may approach a neighbour j at \
+         most at `s α h_ij / (2 |p_i − p_j|)`, even when j moves away just as fast. In a dense formation every agent is \
+         constrained: {} thesis quadrotors on concentric circles 2 m apart (`flock generate` layout, ring graph, \
+         v_f = 0.75) may close on a neighbour 2 m away at only {:.2} m/s with the defaults (d_safe = 1 m, α = ½, s = ½), \
+         so the filter corrects most drones as soon as they move. {} The thesis law with its rate limit of \
+         1.57 rad/s cannot realise those corrections while climbing from the ground, and its path-parameter dynamics \
+         (`γ̈ ∝ Φᵀc`) run away. For such formations the layer needs the neighbours' velocities (the relative-velocity \
+         form of the barrier) or a barrier on the acceleration; `mode = \"monitor\"` measures them safely.\n",
+        DENSE_AGENTS,
+        0.5 * 0.5 * (4.0 - 1.0) / (2.0 * 2.0),
+        dense
+    );
+
     // Physics.
     let p = find(runs, PHYSICS)?;
     let base = find(thesis, PHYSICS_BASE)?;
@@ -347,6 +364,39 @@ fn sensitivity() -> Result<Vec<Sensitivity>, String> {
         out.push((alpha, lambda, report.min_distance, err, dev));
     }
     Ok(out)
+}
+
+/// Drones in the dense-formation run.
+const DENSE_AGENTS: usize = 300;
+
+/// Runs [`DENSE_AGENTS`] generated quadrotors (circles 2 m apart) with the
+/// default `[safety]` for 10 s and says how it ended.
+fn dense_drones() -> Result<String, String> {
+    use flock_sim::generate::{FlockSpec, generate_scenario};
+    let spec = FlockSpec {
+        duration: 10.0,
+        log_interval: 1.0,
+        ..FlockSpec::new("dense", flock_sim::VehicleKind::Quadrotor, DENSE_AGENTS)
+    };
+    let scenario = generate_scenario(&spec)
+        .map_err(|e| e.to_string())?
+        .with_safety(flock_sim::Safety::new(1.0));
+    let mut sim = flock_sim::Simulation::new(&scenario).map_err(|e| e.to_string())?;
+    let result = sim.run(&mut |_: &flock_sim::Sample<'_>| Ok::<(), flock_sim::SimError>(()));
+    let report = sim
+        .safety_report()
+        .ok_or_else(|| "no safety report".to_owned())?;
+    Ok(match result {
+        Err(e) => format!(
+            "Measured: the run stops with \"{e}\"; up to then the minimum distance was {:.3} m and the filter was \
+             active in {} of the steps.",
+            report.min_distance, report.active_steps
+        ),
+        Ok(()) => format!(
+            "Measured: the run completes (minimum distance {:.3} m, {} pair-steps closer than d_safe).",
+            report.min_distance, report.violations
+        ),
+    })
 }
 
 /// `(α, λ)` of the sensitivity table.

@@ -68,13 +68,16 @@
 //! # Handing the filtered velocity to the laws
 //!
 //! **Unicycle** (kinematic). The law assigns the velocity of its offset point `p + R ε`
-//! directly: nominal `û = p_d' v_d − R K_e e` =
+//! directly (unsaturated: `p_d' v_d − R K_e e`, the
 //! [`offset_point_velocity`](flock_control::UnicycleController::offset_point_velocity) of the
-//! unsaturated law output, controlled point
-//! [`offset_point`](flock_control::UnicycleController::offset_point). Pass `Δ` to
-//! `control_corrected`: the offset point then moves at `û + Δ` exactly (before saturation).
-//! The vehicle centre is `|ε|` from its offset point: add `2|ε|` to the safe distance of the
-//! centres.
+//! law output); the controlled point is
+//! [`offset_point`](flock_control::UnicycleController::offset_point). flock-sim filters the
+//! velocity the point will actually have, that of the *saturated* input (bounded by the
+//! limits: far from its path the unsaturated one grows with the error, and so would the
+//! neighbourhood to search), `u = û_sat + Δ*`, and passes `control_corrected` the correction
+//! `u − û_unsat`, so that the offset point moves at `u` exactly (before the corrected input
+//! is saturated again). The vehicle centre is `|ε|` from its offset point: add `2|ε|` to the
+//! safe distance of the centres.
 //!
 //! **Quadrotor.** The law tracks its virtual velocity through the backstepping error
 //! `Φ̇ = −e − k_Φ Φ + …`, so a *jump* of the virtual velocity is followed only at the rate
@@ -103,6 +106,15 @@
 //! that return filtered too, and once `q` and `Δ` are negligible both are zeroed: the law
 //! is the thesis law again, bit for bit; along the way its Lyapunov derivative carries
 //! the extra term `eᵀRᵀΔ` only (see `control_corrected`).
+//!
+//! **Limits.** The reciprocal split is velocity-free and therefore conservative: agent `i`
+//! may approach a neighbour at most at `s α h_ij / (2 |p_i − p_j|)` even when the neighbour
+//! recedes as fast. Sparse conflicts (crossing paths, head-on pairs) are handled with margin;
+//! in a *dense* formation (drones 2 m apart with `d_safe` = 1 m) nearly every drone is
+//! corrected at once, the thesis drones' rate limits cannot realise the corrections and the
+//! path-parameter dynamics run away (measured in flock-sim's `docs/reproduction/safety/`).
+//! Such formations need the relative-velocity form of the barrier (neighbour velocities
+//! exchanged) or a barrier on the acceleration.
 //!
 //! # Metrics
 //!

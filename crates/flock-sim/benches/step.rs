@@ -86,7 +86,8 @@ fn thesis_flight(c: &mut Criterion) {
 /// d_safe = 0.5 m, α = 5 /s: no constraint is ever violated, every call
 /// returns the nominal velocity) and `safety_dense` (the defaults, d_safe =
 /// 1 m, α = ½ /s: neighbours 2 m apart may close at only 0.19 m/s, so most
-/// agents have active constraints every step: the worst case).
+/// agents have active constraints every step: the worst case; unicycles only,
+/// the thesis quadrotors diverge in it).
 fn beyond(c: &mut Criterion) {
     let mut group = c.benchmark_group("beyond");
     let physics = flock_sim::load_builtin("physics_flock").unwrap().physics;
@@ -115,7 +116,9 @@ fn beyond(c: &mut Criterion) {
                 ..Safety::new(0.5)
             };
             variants.push(("safety_idle", base.clone().with_safety(idle)));
-            if n <= 1_000 {
+            // The dense case for unicycles only: the thesis quadrotors diverge
+            // in it (see docs/reproduction/safety/README.md).
+            if n <= 1_000 && vehicle == VehicleKind::Unicycle {
                 variants.push(("safety_dense", base.clone().with_safety(Safety::new(1.0))));
             }
             group.throughput(Throughput::Elements(n as u64));

@@ -334,7 +334,55 @@ fn quadrotor_safe_command(
     (out, guidance)
 }
 
-impl QuadrotorFleet {
+/// What differs between the plain quadrotor and the one with the opt-in
+/// physics of `[physics]`: the law reads `(p, R, v)` = [`QuadrotorPlant::base`]
+/// of either; the physics row logs the *actual* thrust and body rates at
+/// `t_k` (with an inner loop or a thrust lag they lag the command).
+trait QuadrotorPlant: Model<Input = QuadrotorInput> + Sync {
+    /// The rigid-body state the law reads.
+    fn base(state: &Self::State) -> &QuadrotorState;
+    /// `[T, ω_x, ω_y, ω_z]` logged as applied over `[t_k, t_k + dt)`.
+    fn logged_input(state: &Self::State, command: &QuadrotorInput) -> [f64; 4];
+    /// The sum of every entry besides the position, for [`healthy`].
+    fn others_sum(state: &Self::State) -> f64;
+}
+
+impl QuadrotorPlant for Quadrotor {
+    #[inline]
+    fn base(state: &QuadrotorState) -> &QuadrotorState {
+        state
+    }
+
+    #[inline]
+    fn logged_input(_: &QuadrotorState, u: &QuadrotorInput) -> [f64; 4] {
+        [u.thrust, u.omega.x, u.omega.y, u.omega.z]
+    }
+
+    #[inline]
+    fn others_sum(state: &QuadrotorState) -> f64 {
+        attitude_velocity_sum(state)
+    }
+}
+
+impl QuadrotorPlant for RigidQuadrotor {
+    #[inline]
+    fn base(state: &RigidQuadrotorState) -> &QuadrotorState {
+        &state.base
+    }
+
+    #[inline]
+    fn logged_input(state: &RigidQuadrotorState, _: &QuadrotorInput) -> [f64; 4] {
+        [state.thrust, state.omega.x, state.omega.y, state.omega.z]
+    }
+
+    #[inline]
+    fn others_sum(state: &RigidQuadrotorState) -> f64 {
+        let (w, xi) = (&state.omega, &state.rate_integral);
+        attitude_velocity_sum(&state.base) + (w.x + w.y + w.z) + (xi.x + xi.y + xi.z) + state.thrust
+    }
+}
+
+impl<M: QuadrotorPlant> PathFleet<Path3, QuadrotorController, M, QuadrotorLimits> {
     /// Saturates the law's output, fills the row, integrates; the health.
     #[inline]
     #[allow(clippy::too_many_arguments)]
@@ -342,7 +390,7 @@ impl QuadrotorFleet {
         &self,
         path: &Path3,
         out: &QuadrotorOutput,
-        state: &mut QuadrotorState,
+        state: &mut M::State,
         gamma: &mut f64,
         gamma_dot: &mut f64,
         speed: SpeedAssignment,
@@ -353,15 +401,14 @@ impl QuadrotorFleet {
     ) -> bool {
         let u: QuadrotorInput = self.limits.saturate(out.input);
         if let Some(row) = row {
-            let input = [u.thrust, u.omega.x, u.omega.y, u.omega.z];
             *row = quadrotor_row(
-                state,
+                M::base(state),
                 path,
                 *gamma,
                 *gamma_dot,
                 speed.v_d,
                 out.lyapunov,
-                input,
+                M::logged_input(state, &u),
             );
         }
         if integrate {
@@ -369,22 +416,26 @@ impl QuadrotorFleet {
             advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
         }
         healthy(
-            state.position.as_slice(),
-            attitude_velocity_sum(state),
+            M::base(state).position.as_slice(),
+            M::others_sum(state),
             *gamma,
             *gamma_dot,
         )
     }
 }
 
-impl AgentLaw for QuadrotorFleet {
-    type State = QuadrotorState;
+impl<M> AgentLaw for PathFleet<Path3, QuadrotorController, M, QuadrotorLimits>
+where
+    M: QuadrotorPlant,
+    M::State: Send + Sync,
+{
+    type State = M::State;
 
     #[inline]
     fn agent(
         &self,
         i: usize,
-        state: &mut QuadrotorState,
+        state: &mut M::State,
         gamma: &mut f64,
         gamma_dot: &mut f64,
         speed: SpeedAssignment,
@@ -396,22 +447,22 @@ impl AgentLaw for QuadrotorFleet {
         let path = &self.paths[i];
         let out = self
             .controller
-            .control(state, path, *gamma, *gamma_dot, speed);
+            .control(M::base(state), path, *gamma, *gamma_dot, speed);
         self.apply(
             path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
         )
     }
 
     #[inline]
-    fn point(&self, state: &QuadrotorState) -> Vector3<f64> {
-        state.position
+    fn point(&self, state: &M::State) -> Vector3<f64> {
+        M::base(state).position
     }
 
     #[inline]
     fn agent_safe(
         &self,
         i: usize,
-        state: &mut QuadrotorState,
+        state: &mut M::State,
         gamma: &mut f64,
         gamma_dot: &mut f64,
         avoidance: &mut Avoidance,
@@ -425,7 +476,7 @@ impl AgentLaw for QuadrotorFleet {
         let path = &self.paths[i];
         let (out, guidance) = quadrotor_safe_command(
             &self.controller,
-            state,
+            M::base(state),
             path,
             i,
             *gamma,
@@ -479,123 +530,6 @@ fn quadrotor_row(
 fn attitude_velocity_sum(state: &QuadrotorState) -> f64 {
     let (r, v) = (state.attitude.as_slice(), &state.velocity);
     (r[0] + r[1] + r[2]) + (r[3] + r[4] + r[5]) + (r[6] + r[7] + r[8]) + (v.x + v.y + v.z)
-}
-
-/// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
-/// `(p, R, v)` = `state.base`; the row logs the *actual* thrust and body rates
-/// at `t_k` (with an inner loop or a thrust lag they lag the command).
-impl RigidQuadrotorFleet {
-    /// Saturates the law's output, fills the row (with the actual thrust and
-    /// rates), integrates; the health.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn apply(
-        &self,
-        path: &Path3,
-        out: &QuadrotorOutput,
-        state: &mut RigidQuadrotorState,
-        gamma: &mut f64,
-        gamma_dot: &mut f64,
-        speed: SpeedAssignment,
-        dt: f64,
-        timing: Timing,
-        row: Option<&mut AgentRow>,
-        integrate: bool,
-    ) -> bool {
-        let u: QuadrotorInput = self.limits.saturate(out.input);
-        if let Some(row) = row {
-            let input = [state.thrust, state.omega.x, state.omega.y, state.omega.z];
-            *row = quadrotor_row(
-                &state.base,
-                path,
-                *gamma,
-                *gamma_dot,
-                speed.v_d,
-                out.lyapunov,
-                input,
-            );
-        }
-        if integrate {
-            *state = self.model.step(state, &u, dt);
-            advance_target(gamma, gamma_dot, out.gamma_ddot, dt, timing);
-        }
-        let (w, xi) = (&state.omega, &state.rate_integral);
-        let others = attitude_velocity_sum(&state.base)
-            + (w.x + w.y + w.z)
-            + (xi.x + xi.y + xi.z)
-            + state.thrust;
-        healthy(state.base.position.as_slice(), others, *gamma, *gamma_dot)
-    }
-}
-
-/// The quadrotor with the opt-in physics of `[physics]`: the same law, reading
-/// `(p, R, v)` = `state.base`; the row logs the *actual* thrust and body rates
-/// at `t_k` (with an inner loop or a thrust lag they lag the command).
-impl AgentLaw for RigidQuadrotorFleet {
-    type State = RigidQuadrotorState;
-
-    #[inline]
-    fn agent(
-        &self,
-        i: usize,
-        state: &mut RigidQuadrotorState,
-        gamma: &mut f64,
-        gamma_dot: &mut f64,
-        speed: SpeedAssignment,
-        dt: f64,
-        timing: Timing,
-        row: Option<&mut AgentRow>,
-        integrate: bool,
-    ) -> bool {
-        let path = &self.paths[i];
-        let out = self
-            .controller
-            .control(&state.base, path, *gamma, *gamma_dot, speed);
-        self.apply(
-            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
-        )
-    }
-
-    #[inline]
-    fn point(&self, state: &RigidQuadrotorState) -> Vector3<f64> {
-        state.base.position
-    }
-
-    #[inline]
-    fn agent_safe(
-        &self,
-        i: usize,
-        state: &mut RigidQuadrotorState,
-        gamma: &mut f64,
-        gamma_dot: &mut f64,
-        avoidance: &mut Avoidance,
-        guard: &Guard<'_>,
-        speed: SpeedAssignment,
-        dt: f64,
-        timing: Timing,
-        row: Option<&mut AgentRow>,
-        integrate: bool,
-    ) -> (bool, bool) {
-        let path = &self.paths[i];
-        let (out, guidance) = quadrotor_safe_command(
-            &self.controller,
-            &state.base,
-            path,
-            i,
-            *gamma,
-            *gamma_dot,
-            speed,
-            avoidance,
-            guard,
-        );
-        let ok = self.apply(
-            path, &out, state, gamma, gamma_dot, speed, dt, timing, row, integrate,
-        );
-        if integrate {
-            *avoidance = guard.guidance.advance(&guidance, dt);
-        }
-        (ok && avoidance.is_finite(), guidance.filtered.is_active())
-    }
 }
 
 /// One agent's slots in the zipped per-agent arrays.
@@ -815,6 +749,7 @@ struct SafetyRun {
 impl SafetyRun {
     /// The layer for `safety` over `n` agents flying at about `speed`.
     fn new(safety: &Safety, n: usize, speed: f64) -> Result<Self, SimError> {
+        let guidance = OffsetGuidance::new(safety.lambda, safety.return_rate, return_speed(speed))?;
         let mut params = SafetyParams::new(safety.d_safe, safety.alpha, design_speed(speed))?;
         params.swerve = safety.swerve;
         params.ground = safety.ground_altitude.map(|min_altitude| GroundBarrier {
@@ -823,7 +758,7 @@ impl SafetyRun {
         });
         Ok(Self {
             layer: SafetyLayer::new(params)?,
-            guidance: OffsetGuidance::new(safety.lambda, safety.return_rate, return_speed(speed))?,
+            guidance,
             filter: safety.mode == SafetyMode::Filter,
             d_safe: safety.d_safe,
             points: vec![Vector3::zeros(); n],
