@@ -4,49 +4,67 @@
 //! `[safety]` tables cost per agent-step (group `beyond`).
 #![allow(missing_docs, clippy::unwrap_used)]
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{
+    BenchmarkGroup, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main,
+};
 use flock_sim::generate::{FlockSpec, GraphKind, generate_scenario};
 use flock_sim::{
     Safety, SafetyMode, Sample, Scenario, SimError, Simulation, VehicleKind, load_builtin,
 };
 use std::time::Duration;
 
+/// The generated flock of `n` agents (circles 2 m apart, ring graph), long
+/// enough never to finish while measured.
+fn flock(vehicle: VehicleKind, n: usize) -> Scenario {
+    let spec = FlockSpec {
+        duration: 1e5,
+        log_interval: 1e5,
+        graph: GraphKind::Ring,
+        ..FlockSpec::new("bench", vehicle, n)
+    };
+    generate_scenario(&spec).unwrap()
+}
+
+/// A simulation of `scenario` past the initial transient (200 steps).
+fn warmed(scenario: &Scenario, threads: usize) -> Simulation {
+    let mut sim = Simulation::new(scenario)
+        .unwrap()
+        .with_threads(threads)
+        .unwrap();
+    for _ in 0..200 {
+        sim.step().unwrap();
+    }
+    sim
+}
+
+/// Throughput in agent-steps, and fewer, longer samples for large flocks.
+fn size_group(group: &mut BenchmarkGroup<'_, WallTime>, n: usize) {
+    group.throughput(Throughput::Elements(n as u64));
+    if n >= 100_000 {
+        group
+            .sample_size(10)
+            .measurement_time(Duration::from_secs(8));
+    } else {
+        group
+            .sample_size(30)
+            .measurement_time(Duration::from_secs(4));
+    }
+}
+
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     for vehicle in [VehicleKind::Unicycle, VehicleKind::Quadrotor] {
         for n in [6usize, 1_000, 100_000] {
-            // Long enough never to finish while measured.
-            let spec = FlockSpec {
-                duration: 1e5,
-                log_interval: 1e5,
-                graph: GraphKind::Ring,
-                ..FlockSpec::new("bench", vehicle, n)
-            };
-            let scenario = generate_scenario(&spec).unwrap();
-            let mut sim = Simulation::new(&scenario).unwrap();
-            // Past the initial transient, into steady flight.
-            for _ in 0..200 {
-                sim.step().unwrap();
-            }
-            group.throughput(Throughput::Elements(n as u64));
-            if n >= 100_000 {
-                group
-                    .sample_size(10)
-                    .measurement_time(Duration::from_secs(8));
-            } else {
-                group
-                    .sample_size(30)
-                    .measurement_time(Duration::from_secs(4));
-            }
+            let scenario = flock(vehicle, n);
+            let mut sim = warmed(&scenario, 1);
+            size_group(&mut group, n);
             group.bench_function(BenchmarkId::new(vehicle.name(), n), |b| {
                 b.iter(|| sim.step().unwrap())
             });
             if n >= 100_000 {
                 // The same flock on two rayon workers (results are bit-identical).
-                let mut sim = Simulation::new(&scenario).unwrap().with_threads(2).unwrap();
-                for _ in 0..200 {
-                    sim.step().unwrap();
-                }
+                let mut sim = warmed(&scenario, 2);
                 let id = BenchmarkId::new(format!("{}_2threads", vehicle.name()), n);
                 group.bench_function(id, |b| b.iter(|| sim.step().unwrap()));
             }
@@ -93,13 +111,7 @@ fn beyond(c: &mut Criterion) {
     let physics = flock_sim::load_builtin("physics_flock").unwrap().physics;
     for vehicle in [VehicleKind::Unicycle, VehicleKind::Quadrotor] {
         for n in [1_000usize, 100_000] {
-            let spec = FlockSpec {
-                duration: 1e5,
-                log_interval: 1e5,
-                graph: GraphKind::Ring,
-                ..FlockSpec::new("bench", vehicle, n)
-            };
-            let base = generate_scenario(&spec).unwrap();
+            let base = flock(vehicle, n);
             let mut variants: Vec<(&str, Scenario)> = Vec::new();
             if vehicle == VehicleKind::Quadrotor {
                 let mut s = base.clone();
@@ -121,21 +133,9 @@ fn beyond(c: &mut Criterion) {
             if n <= 1_000 && vehicle == VehicleKind::Unicycle {
                 variants.push(("safety_dense", base.clone().with_safety(Safety::new(1.0))));
             }
-            group.throughput(Throughput::Elements(n as u64));
-            if n >= 100_000 {
-                group
-                    .sample_size(10)
-                    .measurement_time(Duration::from_secs(8));
-            } else {
-                group
-                    .sample_size(30)
-                    .measurement_time(Duration::from_secs(4));
-            }
+            size_group(&mut group, n);
             for (what, scenario) in variants {
-                let mut sim = Simulation::new(&scenario).unwrap();
-                for _ in 0..200 {
-                    sim.step().unwrap();
-                }
+                let mut sim = warmed(&scenario, 1);
                 let id = BenchmarkId::new(format!("{}_{what}", vehicle.name()), n);
                 group.bench_function(id, |b| b.iter(|| sim.step().unwrap()));
             }
