@@ -113,8 +113,10 @@ fn crossing_is_safe_with_the_layer_and_not_without() {
         assert!(row.pos_err < 0.04, "{row:?}");
         assert!((row.gamma_dot - 1.0).abs() < 1e-6, "{row:?}");
     }
-    // Handed back: the last 20 s are the path-following law alone (the
-    // logged separation is then the parallel-lines geometry, growing).
+    // Handed back: the filter changed no command in the last 20 s (the
+    // path-following laws ran alone), and the flock is in agreement.
+    let last_active = on.last_active_step.unwrap() as f64 * 1e-3;
+    assert!(last_active < 40.0, "{on:?}");
     let spread = |s: &OwnedSample| {
         let g: Vec<f64> = s.rows.iter().map(|r| r.gamma).collect();
         g.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
