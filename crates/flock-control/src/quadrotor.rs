@@ -534,7 +534,7 @@ mod tests {
             prop_assert!((proj * proj - proj).norm() <= 1e-12 * scale);
             prop_assert!((proj - proj.transpose()).norm() <= 1e-12 * scale);
 
-            let general = b.transpose() * (b * b.transpose()).try_inverse().unwrap();
+            let general = b.transpose() * (b * b.transpose()).lu().try_inverse().unwrap();
             prop_assert!((pinv - general).norm() <= 1e-9 * (1.0 + general.norm()));
 
             let q = Vector4::new(0.0, delta.x, delta.y, delta.z) / delta.norm();
