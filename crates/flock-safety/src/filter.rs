@@ -449,17 +449,19 @@ pub(crate) struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    /// Neighbour `nb`'s constraint `aᵀΔ ≥ c` (`a = 2 dp`) and its barrier `h`,
-    /// or `None` for a neighbour at the agent's position or not finite.
+    /// Adds neighbour `nb`'s pairwise constraint.
     #[inline]
-    fn pair(&self, nb: &Neighbour) -> Option<(Raw, f64)> {
+    pub(crate) fn add(&mut self, nb: &Neighbour) {
         let params = self.params;
         let dp = self.position - nb.position;
         let dist2 = dp.norm_squared();
         if dist2 == 0.0 || !dist2.is_finite() {
-            return None;
+            self.coincident += usize::from(dist2 == 0.0);
+            return;
         }
         let h = dist2 - params.d_safe * params.d_safe;
+        // A moving obstacle may make stopping unsafe too: no pruning then.
+        self.inside |= h < 0.0 || !nb.cooperative;
         // a = 2 dp; cooperative: c = −s α h − aᵀû_i (reciprocal, velocity-free);
         // obstacle: c = −α h − aᵀ(û_i − v_j).
         let c = if nb.cooperative {
@@ -467,19 +469,7 @@ impl Builder<'_> {
         } else {
             -params.alpha * h - 2.0 * dp.dot(&(self.nominal - nb.velocity))
         };
-        Some((Raw { a: dp * 2.0, c }, h))
-    }
-
-    /// Adds neighbour `nb`'s pairwise constraint.
-    #[inline]
-    pub(crate) fn add(&mut self, nb: &Neighbour) {
-        let Some((raw, h)) = self.pair(nb) else {
-            self.coincident += usize::from((self.position - nb.position).norm_squared() == 0.0);
-            return;
-        };
-        // A moving obstacle may make stopping unsafe too: no pruning then.
-        self.inside |= h < 0.0 || !nb.cooperative;
-        self.set.push(raw);
+        self.set.push(Raw { a: dp * 2.0, c });
     }
 
     /// Adds the ground barrier (if any) and solves.

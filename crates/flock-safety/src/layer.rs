@@ -221,11 +221,6 @@ fn exact_separation(
     d_safe: f64,
     fallback: f64,
 ) -> StepMetrics {
-    let none = StepMetrics {
-        min_distance: f64::INFINITY,
-        closest: None,
-        violations: 0,
-    };
     let last = *last_min;
     let mut r = scratch.radius();
     let keep = r >= d_safe && r >= 1.1 * last && r <= 4.0 * last.max(d_safe);
@@ -238,7 +233,7 @@ fn exact_separation(
     // Cannot fail: fewer than u32::MAX agents (checked by the callers) and r
     // positive and finite.
     if scratch.rebuild_with_radius(positions, r).is_err() || scratch.finite_len() < 2 {
-        return none;
+        return StepMetrics::default();
     }
     for _ in 0..MAX_ATTEMPTS {
         let m = StepMetrics::measure(scratch, d_safe);
@@ -250,7 +245,7 @@ fn exact_separation(
             break;
         }
     }
-    none
+    StepMetrics::default()
 }
 
 #[cfg(test)]

@@ -18,6 +18,17 @@ pub struct StepMetrics {
     pub violations: usize,
 }
 
+/// No pair measured: an infinite distance, no closest pair, no violations.
+impl Default for StepMetrics {
+    fn default() -> Self {
+        Self {
+            min_distance: f64::INFINITY,
+            closest: None,
+            violations: 0,
+        }
+    }
+}
+
 impl StepMetrics {
     /// Measures the flock bucketed in `grid` against the safe distance
     /// `d_safe` (which must not exceed the grid's radius for the count to be
@@ -25,11 +36,7 @@ impl StepMetrics {
     #[must_use]
     pub fn measure(grid: &NeighbourGrid, d_safe: f64) -> Self {
         let d_safe2 = d_safe * d_safe;
-        let mut metrics = Self {
-            min_distance: f64::INFINITY,
-            closest: None,
-            violations: 0,
-        };
+        let mut metrics = Self::default();
         let mut min2 = f64::INFINITY;
         grid.for_each_pair(|i, j, d2| {
             // The first pair counts even if its squared distance overflowed
