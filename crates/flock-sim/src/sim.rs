@@ -345,6 +345,24 @@ trait QuadrotorPlant: Model<Input = QuadrotorInput> + Sync {
     fn logged_input(state: &Self::State, command: &QuadrotorInput) -> [f64; 4];
     /// The sum of every entry besides the position, for [`healthy`].
     fn others_sum(state: &Self::State) -> f64;
+    /// The first quantity with a non-finite entry, named as in
+    /// [`SimError::NonFinite`] (for [`Simulation::check_finite`]).
+    fn non_finite(state: &Self::State) -> Option<&'static str>;
+}
+
+/// The quadrotors' positions `p` into `out` (for a network with a range).
+fn quadrotor_positions<M: QuadrotorPlant>(states: &[M::State], out: &mut [[f64; 3]]) {
+    for (p, s) in out.iter_mut().zip(states) {
+        *p = M::base(s).position.into();
+    }
+}
+
+/// The first of `checks` (quantity, all its entries finite) that fails.
+#[inline]
+fn first_non_finite<const N: usize>(checks: [(&'static str, bool); N]) -> Option<&'static str> {
+    checks
+        .into_iter()
+        .find_map(|(quantity, ok)| (!ok).then_some(quantity))
 }
 
 impl QuadrotorPlant for Quadrotor {
@@ -361,6 +379,15 @@ impl QuadrotorPlant for Quadrotor {
     #[inline]
     fn others_sum(state: &QuadrotorState) -> f64 {
         attitude_velocity_sum(state)
+    }
+
+    fn non_finite(s: &QuadrotorState) -> Option<&'static str> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        first_non_finite([
+            ("position", finite(s.position.as_slice())),
+            ("attitude", finite(s.attitude.as_slice())),
+            ("velocity", finite(s.velocity.as_slice())),
+        ])
     }
 }
 
@@ -379,6 +406,17 @@ impl QuadrotorPlant for RigidQuadrotor {
     fn others_sum(state: &RigidQuadrotorState) -> f64 {
         let (w, xi) = (&state.omega, &state.rate_integral);
         attitude_velocity_sum(&state.base) + (w.x + w.y + w.z) + (xi.x + xi.y + xi.z) + state.thrust
+    }
+
+    fn non_finite(s: &RigidQuadrotorState) -> Option<&'static str> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        Quadrotor::non_finite(&s.base).or_else(|| {
+            first_non_finite([
+                ("omega", finite(s.omega.as_slice())),
+                ("thrust", s.thrust.is_finite()),
+                ("rate_integral", finite(s.rate_integral.as_slice())),
+            ])
+        })
     }
 }
 
@@ -731,7 +769,6 @@ struct SafetyRun {
     guidance: OffsetGuidance,
     /// `mode = "filter"`: the commands go through the layer (else measured only).
     filter: bool,
-    d_safe: f64,
     /// Every agent's controlled point at `t_k`.
     points: Vec<Vector3<f64>>,
     /// Quadrotors: each agent's reference offset and its rate (zero for unicycles).
@@ -760,16 +797,11 @@ impl SafetyRun {
             layer: SafetyLayer::new(params)?,
             guidance,
             filter: safety.mode == SafetyMode::Filter,
-            d_safe: safety.d_safe,
             points: vec![Vector3::zeros(); n],
             corrections: vec![Avoidance::default(); n],
             summary: SafetySummary::default(),
             recorded: None,
-            current: StepMetrics {
-                min_distance: f64::INFINITY,
-                closest: None,
-                violations: 0,
-            },
+            current: StepMetrics::default(),
             active_agent_steps: 0,
             active_steps: 0,
             last_active: None,
@@ -1188,7 +1220,7 @@ impl Simulation {
     pub fn safety_report(&self) -> Option<SafetyReport> {
         let run = self.safety.as_ref()?;
         Some(SafetyReport {
-            d_safe: run.d_safe,
+            d_safe: run.layer.filter().params().d_safe,
             filtered: run.filter,
             min_distance: run.summary.min_distance,
             min_at: run.summary.min_at,
@@ -1301,15 +1333,10 @@ impl Simulation {
                         }
                     }
                     Vehicles::Quadrotor { states, .. } => {
-                        for (p, s) in run.positions.iter_mut().zip(states) {
-                            *p = [s.position.x, s.position.y, s.position.z];
-                        }
+                        quadrotor_positions::<Quadrotor>(states, &mut run.positions);
                     }
                     Vehicles::RigidQuadrotor { states, .. } => {
-                        for (p, s) in run.positions.iter_mut().zip(states) {
-                            let q = &s.base.position;
-                            *p = [q.x, q.y, q.z];
-                        }
+                        quadrotor_positions::<RigidQuadrotor>(states, &mut run.positions);
                     }
                     Vehicles::Integrator { .. } => {}
                 }
@@ -1484,23 +1511,9 @@ impl Simulation {
     /// Names the first agent whose state became non-finite or diverged past
     /// [`SimError::POSITION_BOUND`] / [`SimError::GAMMA_BOUND`].
     fn check_finite(&self) -> Result<(), SimError> {
-        let fail = |agent: usize, quantity: &'static str| {
-            Err(SimError::NonFinite {
-                agent: agent + 1,
-                step: self.k,
-                time: self.k as f64 * self.dt,
-                quantity,
-            })
-        };
+        let fail = |agent: usize, quantity: &'static str| Err(self.non_finite(agent, quantity));
         let diverged = |agent: usize, quantity: &'static str, value: f64, bound: f64| {
-            Err(SimError::Diverged {
-                agent: agent + 1,
-                step: self.k,
-                time: self.k as f64 * self.dt,
-                quantity,
-                value,
-                bound,
-            })
+            Err(self.diverged(agent, quantity, value, bound))
         };
         for (i, (g, gd)) in self.gamma.iter().zip(&self.gamma_dot).enumerate() {
             if !g.is_finite() {
@@ -1533,49 +1546,9 @@ impl Simulation {
                     }
                 }
             }
-            Vehicles::Quadrotor { states, .. } => {
-                for (i, s) in states.iter().enumerate() {
-                    if !s.position.iter().all(|v| v.is_finite()) {
-                        return fail(i, "position");
-                    }
-                    if !s.attitude.iter().all(|v| v.is_finite()) {
-                        return fail(i, "attitude");
-                    }
-                    if !s.velocity.iter().all(|v| v.is_finite()) {
-                        return fail(i, "velocity");
-                    }
-                    let far = s.position.amax();
-                    if far > SimError::POSITION_BOUND {
-                        return diverged(i, "position", far, SimError::POSITION_BOUND);
-                    }
-                }
-            }
+            Vehicles::Quadrotor { states, .. } => self.check_quadrotors::<Quadrotor>(states)?,
             Vehicles::RigidQuadrotor { states, .. } => {
-                for (i, s) in states.iter().enumerate() {
-                    let b = &s.base;
-                    if !b.position.iter().all(|v| v.is_finite()) {
-                        return fail(i, "position");
-                    }
-                    if !b.attitude.iter().all(|v| v.is_finite()) {
-                        return fail(i, "attitude");
-                    }
-                    if !b.velocity.iter().all(|v| v.is_finite()) {
-                        return fail(i, "velocity");
-                    }
-                    if !s.omega.iter().all(|v| v.is_finite()) {
-                        return fail(i, "omega");
-                    }
-                    if !s.thrust.is_finite() {
-                        return fail(i, "thrust");
-                    }
-                    if !s.rate_integral.iter().all(|v| v.is_finite()) {
-                        return fail(i, "rate_integral");
-                    }
-                    let far = b.position.amax();
-                    if far > SimError::POSITION_BOUND {
-                        return diverged(i, "position", far, SimError::POSITION_BOUND);
-                    }
-                }
+                self.check_quadrotors::<RigidQuadrotor>(states)?;
             }
         }
         if let Some(run) = &self.safety
@@ -1584,5 +1557,41 @@ impl Simulation {
             return fail(i, "safety correction");
         }
         Ok(())
+    }
+
+    /// [`Simulation::check_finite`] of quadrotor states (plain or with physics).
+    fn check_quadrotors<M: QuadrotorPlant>(&self, states: &[M::State]) -> Result<(), SimError> {
+        for (i, s) in states.iter().enumerate() {
+            if let Some(quantity) = M::non_finite(s) {
+                return Err(self.non_finite(i, quantity));
+            }
+            let far = M::base(s).position.amax();
+            if far > SimError::POSITION_BOUND {
+                return Err(self.diverged(i, "position", far, SimError::POSITION_BOUND));
+            }
+        }
+        Ok(())
+    }
+
+    /// [`SimError::NonFinite`] for agent `agent` (0-based) at the current step.
+    fn non_finite(&self, agent: usize, quantity: &'static str) -> SimError {
+        SimError::NonFinite {
+            agent: agent + 1,
+            step: self.k,
+            time: self.k as f64 * self.dt,
+            quantity,
+        }
+    }
+
+    /// [`SimError::Diverged`] for agent `agent` (0-based) at the current step.
+    fn diverged(&self, agent: usize, quantity: &'static str, value: f64, bound: f64) -> SimError {
+        SimError::Diverged {
+            agent: agent + 1,
+            step: self.k,
+            time: self.k as f64 * self.dt,
+            quantity,
+            value,
+            bound,
+        }
     }
 }
